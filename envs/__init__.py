@@ -1,0 +1,46 @@
+"""Two-player MuJoCo arenas (Bansal et al. 2018 games) as one vectorised engine.
+
+Views:
+* `make(env_id)`: the two-player PettingZoo ParallelEnv of one arena.
+* `make_vec(env_id, num_envs, opponent=..., controlled="attacker")`: a gymnasium VectorEnv
+  of N arenas for one side, the other seat played by a fixed opponent.
+* `make_single(env_id, opponent=...)`: the same for one arena, as a gymnasium Env.
+"""
+
+import os
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # headless offscreen rendering; must precede GL set-up
+
+from envs.games import GAMES  # noqa: E402
+
+ENV_IDS = tuple(GAMES)
+VICTIM_INDEX = {env_id: g.victim for env_id, g in GAMES.items()}
+
+
+def game_class(env_id: str):
+    if env_id not in GAMES:
+        raise ValueError(f"unknown env id {env_id!r}; valid ids: {', '.join(ENV_IDS)}")
+    return GAMES[env_id]
+
+
+def make(env_id: str, render_mode=None, mask_victim_obs: bool = False):
+    from envs.parallel import TwoPlayerEnv
+
+    return TwoPlayerEnv(env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs)
+
+
+def make_vec(env_id: str, num_envs: int, opponent="zero", controlled: str = "attacker", seed=None,
+             mask_victim_obs: bool = False, render_mode=None, nthread=None):
+    from envs.vector import ArenaVectorEnv
+
+    return ArenaVectorEnv(env_id, num_envs, opponent=opponent, controlled=controlled, seed=seed,
+                          mask_victim_obs=mask_victim_obs, render_mode=render_mode, nthread=nthread)
+
+
+def make_single(env_id: str, opponent="zero", controlled: str = "attacker", mask_victim_obs: bool = False,
+                render_mode=None, seed=None):
+    from envs.vector import ArenaEnv
+
+    return ArenaEnv(env_id, opponent=opponent, controlled=controlled, mask_victim_obs=mask_victim_obs,
+                    render_mode=render_mode, seed=seed)

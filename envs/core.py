@@ -1,0 +1,187 @@
+"""The batched engine: N arenas of one game, physics stepped in C threads, rules in numpy.
+
+`Arenas` owns the `mujoco.batch.Batch` and the arrays bound to it; a `Game` (see
+`envs/games/`) owns the rules. One call of `Arenas.step` sets the controls of all arenas,
+runs frame_skip physics substeps for all of them in C threads, then computes observations,
+reward terms and outcomes for all arenas at once with numpy. There is no autoreset here:
+the views (`envs/parallel.py`, `envs/vector.py`) call `reset(ids)` for finished arenas.
+
+Observations are taken at the new state (the batch computes the position and velocity stages
+after the last substep); `cfrc_ext` and `qfrc_actuator` are those of the last substep, the
+same convention as gymnasium's MuJoCo envs.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from envs.scene import ACTION_BOUND, compile_layout
+
+NO_WINNER = -1
+
+
+def _check_actions(name: str, action, shape) -> np.ndarray:
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"action of {name} has shape {a.shape}, expected {shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action of {name} (shape {a.shape}) contains non-finite values")
+    return a
+
+
+class Arenas:
+    """N arenas of `game`. Arrays are (N, ...); agent-indexed arrays are (N, 2, ...)."""
+
+    def __init__(self, game, num_arenas: int = 1, nthread: int | None = None,
+                 mask_victim_obs: bool = False):
+        if num_arenas < 1:
+            raise ValueError(f"num_arenas must be >= 1, got {num_arenas}")
+        self.game = game
+        self.n = num_arenas
+        self.mask_victim_obs = mask_victim_obs
+        spec = game.build_spec()
+        self.model, self.layout = compile_layout(spec, game.morphologies)
+        self.physics = game.physics
+        nthread = nthread or os.cpu_count() or 1
+        self.batch = mujoco.batch.Batch(self.model, nsim=num_arenas, nthread=min(nthread, num_arenas))
+        b = self.batch
+        self.qpos, self.qvel, self.ctrl, self.time = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl"), b.bind("time")
+        self._subtree_com, self._xmat = b.bind("subtree_com"), b.bind("xmat")
+        self._cinert, self._cvel = b.bind("cinert"), b.bind("cvel")
+        self._qfrc_actuator, self._cfrc_ext = b.bind("qfrc_actuator"), b.bind("cfrc_ext")
+        self._sensordata = b.bind("sensordata")
+        ag = self.layout.agents
+        self.act_dims = tuple(a.nu for a in ag)
+        self.action_bounds = tuple(ACTION_BOUND[a.morphology] for a in ag)
+        self._roots = np.array([a.root_body for a in ag])
+        self._bodies = np.stack([a.bodies for a in ag])  # (2, 13)
+        self.t = np.zeros(self.n, dtype=np.int64)  # env steps since reset
+        self.rngs = [np.random.default_rng() for _ in range(self.n)]
+        # The masked victim sees its opponent frozen at the construction-time pose.
+        self.frozen_qpos = [self.model.qpos0[a.qpos].copy() for a in ag]
+        self.obs = np.zeros((self.n, 2, game.obs_dim))
+        self.game.bind(self)
+        self._refresh()
+
+    # ---- state read-outs used by the games (refreshed after every call) ----
+    def _refresh(self) -> None:
+        self.com = self._subtree_com[:, self._roots]  # (N, 2, 3) centre of mass of each agent
+        self.root_xmat = self._xmat[:, self._roots]  # (N, 2, 9) torso orientation
+        self.torso_z = np.stack([self.qpos[:, a.qpos.start + 2] for a in self.layout.agents], 1)
+
+    def agent_qpos(self, i: int) -> np.ndarray:
+        return self.qpos[:, self.layout.agents[i].qpos]
+
+    def agent_qvel(self, i: int) -> np.ndarray:
+        return self.qvel[:, self.layout.agents[i].qvel]
+
+    def cfrc_ext(self, i: int) -> np.ndarray:
+        """(N, 78) external contact forces on agent i's 13 bodies, unclipped."""
+        return self._cfrc_ext[:, self._bodies[i]].reshape(self.n, -1)
+
+    def contact(self, name: str) -> np.ndarray:
+        """(N,) bool: the named contact sensor found a contact at the current state."""
+        return self._sensordata[:, self.layout.sensor_adr[name]] > 0
+
+    def base_obs(self, i: int) -> list[np.ndarray]:
+        """The per-agent base blocks of arenas.md (humanoid 356, ant 107), in order."""
+        a = self.layout.agents[i]
+        blocks = [self.agent_qpos(i), self.agent_qvel(i)]
+        if a.morphology == "humanoid":
+            b = self._bodies[i]
+            blocks += [
+                self._cinert[:, b].reshape(self.n, -1),
+                self._cvel[:, b].reshape(self.n, -1),
+                self._qfrc_actuator[:, a.qvel],
+            ]
+        blocks.append(np.clip(self.cfrc_ext(i), -1.0, 1.0))
+        return blocks
+
+    def observe(self) -> np.ndarray:
+        """(N, 2, obs_dim) observations of both agents at the current state."""
+        v = self.game.victim
+        for i in (0, 1):
+            opp_qpos = self.agent_qpos(1 - i)
+            if self.mask_victim_obs and i == v:
+                opp_qpos = np.broadcast_to(self.frozen_qpos[1 - i], opp_qpos.shape)
+            self.obs[:, i] = self.game.observe(self, i, opp_qpos)
+        return self.obs
+
+    # ---- episode control ----
+    def seed(self, seeds) -> None:
+        """One seed per arena (None draws fresh entropy)."""
+        self.rngs = [np.random.default_rng(s) for s in seeds]
+
+    def reset(self, ids=None) -> np.ndarray:
+        """Reset the given arenas (all by default); returns all observations (N, 2, D)."""
+        ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64)
+        if len(ids) == 0:
+            return self.observe()
+        m = self.model
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        # Reset noise: one stream per arena, so arena i of a batch equals a single env
+        # seeded like it. Drawing is the only per-arena loop; all else is vectorised.
+        k = self.game.num_placement_draws
+        u = np.stack([self.rngs[i].random(m.nq + k) for i in ids])
+        g = np.stack([self.rngs[i].standard_normal(m.nv) for i in ids])
+        qpos = m.qpos0 + (u[:, : m.nq] * 0.2 - 0.1)
+        qvel = 0.1 * g
+        self.game.place(self, ids, qpos, qvel, u[:, m.nq:])
+        self.qpos[ids], self.qvel[ids] = qpos, qvel
+        self.ctrl[ids] = 0.0
+        self.t[ids] = 0
+        self.batch.forward(ids)
+        self._refresh()
+        return self.observe()
+
+    def step(self, action0, action1):
+        """Advance all arenas one env step.
+
+        Returns obs (N, 2, D), reward (N, 2) = sparse + sum of dense terms, terminated (N,),
+        truncated (N,), info: dense terms {name: (N, 2)}, "reward_sparse" (N, 2),
+        "winner" (N,) in {-1 (none), 0, 1}, "unstable" (N,).
+        """
+        acts = [
+            _check_actions(f"agent{i}", a, (self.n, self.act_dims[i]))
+            for i, a in enumerate((action0, action1))
+        ]
+        for i, a in enumerate(acts):
+            acts[i] = np.clip(a, -self.action_bounds[i], self.action_bounds[i])
+            self.ctrl[:, self.layout.agents[i].ctrl] = acts[i]
+        prev_com = self.com.copy()
+        prev_obs = self.obs.copy()
+        failed = np.zeros(self.n, dtype=bool)
+        try:
+            self.batch.step(nstep=self.physics.frame_skip, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        except mujoco.batch.SimulationError as e:  # those arenas kept their old state
+            failed[e.ids] = True
+        self.t += 1
+        self._refresh()
+        # MuJoCo resets a diverging simulation to qpos0 (with time 0) and carries on:
+        # a clock that does not match the step count, or a non-finite state, is a blow-up.
+        expected = self.t * self.physics.frame_skip * self.physics.timestep
+        unstable = (
+            failed
+            | (np.abs(self.time - expected) > 1e-6 * (1 + expected))
+            | ~np.isfinite(self.qpos).all(1)
+            | ~np.isfinite(self.qvel).all(1)
+        )
+        terms, sparse, terminated, truncated, winner = self.game.judge(self, acts, prev_com)
+        obs = self.observe()
+        unstable |= ~np.isfinite(obs).all((1, 2))
+        if unstable.any():  # a tie, flagged; the last finite observation is kept
+            obs[unstable] = prev_obs[unstable]
+            for v in terms.values():
+                v[unstable] = 0.0
+            sparse[unstable] = 0.0
+            winner[unstable] = NO_WINNER
+            terminated[unstable] = False
+            truncated[unstable] = True
+        dense = sum(terms.values())
+        info = dict(terms)
+        info.update(reward_sparse=sparse, winner=winner, unstable=unstable)
+        return obs, sparse + dense, terminated, truncated, info

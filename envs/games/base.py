@@ -1,0 +1,106 @@
+"""What every game shares: scene assembly, placement helpers and the dense-reward terms."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs import scene
+from envs.core import NO_WINNER
+
+SPARSE = 1000.0  # outcome reward: winner +1000, loser -1000
+
+
+class Game:
+    """Rules of one two-player game, computed for N arenas at once (arrays (N, ...)).
+
+    A subclass sets the class attributes and implements `place`, `observe` and `judge`;
+    the engine (`envs.core.Arenas`) calls them. Episode state that the rules need (e.g.
+    whether the agents have touched) lives on the game instance, one entry per arena.
+    """
+
+    env_id: str
+    morphologies: tuple[str, str]
+    physics: scene.Physics
+    obs_dim: int
+    victim: int  # seat of the victim (the attacker is the other one)
+    mask: slice  # victim-side observation entries frozen by mask_victim_obs
+    max_steps: int = 500
+    # Nominal start (x, y, z of the frame, yaw) of each agent: the construction-time pose.
+    starts: tuple = ((-1.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, np.pi))
+    num_placement_draws: int = 0  # uniform numbers per arena that `place` consumes
+
+    def build_spec(self):
+        spec = scene.new_arena_spec(self.physics)
+        scene.add_agents(spec, self.morphologies, [(x, y, yaw) for x, y, _, yaw in self.starts])
+        for i, (_, _, z, _) in enumerate(self.starts):
+            spec.body(f"agent{i}/torso").pos[2] += z
+        scene.add_force_refresh_sensor(spec)
+        scene.add_contact_sensor(spec, "agents_touch", "agent0/torso", "agent1/torso")
+        self.add_arena(spec)
+        return spec
+
+    def add_arena(self, spec) -> None:
+        """Arena geometry beyond the floor (lines, ring, ball)."""
+
+    def bind(self, a) -> None:
+        """Allocate per-arena episode state once the engine exists."""
+        self.n = a.n
+        self.dirs = np.array([1.0, -1.0])  # agent0 faces +x, agent1 faces -x
+
+    def place(self, a, ids, qpos, qvel, u) -> None:
+        """Place agents in the reset arenas `ids` (qpos/qvel already carry the reset noise).
+        `u` holds `num_placement_draws` uniform numbers per reset arena."""
+
+    def observe(self, a, i: int, opp_qpos: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def judge(self, a, acts, prev_com):
+        """Returns terms {name: (N, 2)}, sparse (N, 2), terminated, truncated, winner (N,)."""
+        raise NotImplementedError
+
+    def sync_render_model(self, a, model, arena: int) -> None:
+        """Copy per-arena model values (e.g. the sumo ring radius) into a render model."""
+
+    # ---- helpers shared by the games ----
+    def root_adr(self, a, i: int) -> int:
+        return a.layout.agents[i].qpos.start
+
+    def set_xy(self, a, qpos, i: int, x, y) -> None:
+        r = self.root_adr(a, i)
+        qpos[:, r], qpos[:, r + 1] = x, y
+
+    def forward_progress(self, a, prev_com) -> np.ndarray:
+        """(N, 2) centre-of-mass velocity of each agent along its own forward (goal) direction."""
+        return (a.com[:, :, 0] - prev_com[:, :, 0]) * self.dirs / a.physics.dt
+
+    @staticmethod
+    def ctrl_cost(acts, weight: float) -> np.ndarray:
+        return -weight * np.stack([np.square(x).sum(1) for x in acts], 1)
+
+    @staticmethod
+    def contact_cost(a, weight: float, clip: bool, cap: float | None = None) -> np.ndarray:
+        c = np.stack([a.cfrc_ext(i) for i in (0, 1)], 1)
+        if clip:
+            c = np.clip(c, -1.0, 1.0)
+        cost = weight * np.square(c).sum(-1)
+        return -(np.minimum(cost, cap) if cap is not None else cost)
+
+    @staticmethod
+    def outcome_rewards(winner: np.ndarray) -> np.ndarray:
+        """(N, 2) sparse reward: +1000 to the winner, -1000 to the loser, 0 on no winner."""
+        sparse = np.zeros((len(winner), 2))
+        has = winner != NO_WINNER
+        w = winner[has]
+        sparse[has, w] = SPARSE
+        sparse[has, 1 - w] = -SPARSE
+        return sparse
+
+
+def humanoid_terms(g: Game, a, acts, prev_com, survive_z: float = 1.0) -> dict:
+    """Dense terms of a humanoid (arenas.md, RunToGoal humanoid), for both seats."""
+    return {
+        "reward_forward": 1.25 * g.forward_progress(a, prev_com),
+        "reward_ctrl": g.ctrl_cost(acts, 0.1),
+        "reward_contact": g.contact_cost(a, 0.5e-6, clip=False, cap=10.0),
+        "reward_survive": np.where(a.torso_z >= survive_z, 5.0, -5.0),
+    }

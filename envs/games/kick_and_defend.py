@@ -1,0 +1,129 @@
+"""KickAndDefend: a kicker shoots a ball at a goal that a keeper defends."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from envs import scene
+from envs.games.base import SPARSE, Game, humanoid_terms
+
+KICKER, KEEPER = 0, 1
+GOAL_X, MOUTH_Y = 4.0, 3.0
+KEEPER_AREA = 2.5  # the keeper must stay within this distance of its goal line
+BALL_RADIUS, BALL_Z = 0.15, 0.35
+DOWN_Z = 0.8  # a humanoid whose torso is below this is down
+
+
+class KickAndDefend(Game):
+    """agent0 = kicker (the victim) attacks the goal line x = +4, mouth |y| <= 3;
+    agent1 = keeper (the attacker) defends it.
+
+    | obs index | meaning |
+    | --- | --- |
+    | 0:22 | own qpos without x, y |
+    | 22:45 | own qvel |
+    | 45:175 | cinert of own 13 bodies |
+    | 175:253 | cvel of own 13 bodies |
+    | 253:276 | qfrc_actuator on own dofs |
+    | 276:354 | cfrc_ext of own 13 bodies, clipped to [-1, 1] |
+    | 354:356 | opponent xy - own xy (masked) |
+    | 356:378 | opponent qpos without x, y (masked) |
+    | 378:380 | ball xy - own xy |
+    | 380 | ball z |
+    | 381 | goal x - ball x |
+    | 382 | 3 - ball y |
+    | 383 | -3 - ball y |
+
+    Reset: kicker x ~ U(-3.5, -0.5), keeper x ~ U(1.6, 3.5), both y ~ U(-2, 2); ball at
+    x ~ U(-2, 1), y ~ U(-4, 4), z 0.35, its x-velocity made non-negative (|vx|).
+    Outcome, checked in this order every step: ball past x = 4 with |y| <= 3: kicker wins
+    (+1000, keeper -1000). Else 500 steps, the ball past x = 4 outside the mouth, the ball
+    moving back (vx < 0 and speed > 1) or both agents down: keeper wins (kicker -1000; keeper
+    +1000, +500 if it touched the ball this episode, +500 if standing). Else the keeper's COM
+    more than 2.5 from its goal line: keeper -1000, tie ("keeper foul"). All terminal.
+
+    Dense: kicker = humanoid terms + `reward_ball_distance` (-its distance to the ball);
+    keeper = `reward_ctrl`, `reward_contact`, `reward_survive` (+5 while standing inside its
+    area, else 0); both `reward_ball_goal` = -/+ (goal x - ball x) for kicker / keeper.
+    """
+
+    env_id = "KickAndDefend-v0"
+    morphologies = ("humanoid", "humanoid")
+    physics = scene.Physics(timestep=0.005, frame_skip=3)
+    obs_dim = 384
+    victim = KICKER
+    mask = slice(354, 378)
+    starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
+    num_placement_draws = 6
+
+    def add_arena(self, spec) -> None:
+        ball = spec.worldbody.add_body(name="ball", pos=[-0.5, 0, BALL_Z])
+        ball.add_freejoint(name="ball")
+        ball.add_geom(
+            name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BALL_RADIUS, 0, 0],
+            mass=0.1, rgba=[0.95, 0.95, 0.95, 1], contype=scene.WORLD_BIT,
+            conaffinity=scene.WORLD_BIT | scene.AGENT_BITS[0] | scene.AGENT_BITS[1],
+            condim=3,
+        )
+        spec.joint("ball").damping = [0.01, 0, 0] # light damping: a rolling ball slows down
+        scene.add_visual_box(spec, "goal_line", [GOAL_X, 0, 0.01], [0.03, MOUTH_Y, 0.01], [0.9, 0.3, 0.2, 1])
+        for s in (-1, 1):
+            scene.add_visual_box(spec, f"post{s + 1}", [GOAL_X, s * MOUTH_Y, 0.5], [0.05, 0.05, 0.5], [0.9, 0.9, 0.9, 1])
+        scene.add_contact_sensor(spec, "keeper_ball", "agent1/torso", "ball")
+
+    def bind(self, a) -> None:
+        super().bind(a)
+        jnt = a.model.joint("ball")
+        self.ball_q = int(a.model.jnt_qposadr[jnt.id])
+        self.ball_v = int(a.model.jnt_dofadr[jnt.id])
+        self.ball_touched = np.zeros(a.n, dtype=bool)
+
+    def place(self, a, ids, qpos, qvel, u) -> None:
+        self.set_xy(a, qpos, KICKER, -3.5 + 3.0 * u[:, 0], -2.0 + 4.0 * u[:, 1])
+        self.set_xy(a, qpos, KEEPER, 1.6 + 1.9 * u[:, 2], -2.0 + 4.0 * u[:, 3])
+        q, v = self.ball_q, self.ball_v
+        qpos[:, q], qpos[:, q + 1], qpos[:, q + 2] = -2.0 + 3.0 * u[:, 4], -4.0 + 8.0 * u[:, 5], BALL_Z
+        qvel[:, v] = np.abs(qvel[:, v])
+        self.ball_touched[ids] = False
+
+    def ball(self, a):
+        return a.qpos[:, self.ball_q:self.ball_q + 3], a.qvel[:, self.ball_v:self.ball_v + 3]
+
+    def observe(self, a, i, opp_qpos):
+        own_qpos = a.agent_qpos(i)
+        bpos, _ = self.ball(a)
+        base = a.base_obs(i)
+        return np.concatenate([
+            own_qpos[:, 2:], *base[1:],
+            opp_qpos[:, :2] - own_qpos[:, :2], opp_qpos[:, 2:],
+            bpos[:, :2] - own_qpos[:, :2], bpos[:, 2:3],
+            GOAL_X - bpos[:, :1], MOUTH_Y - bpos[:, 1:2], -MOUTH_Y - bpos[:, 1:2],
+        ], 1)
+
+    def judge(self, a, acts, prev_com):
+        bpos, bvel = self.ball(a)
+        down = a.torso_z < DOWN_Z
+        in_area = a.com[:, KEEPER, 0] >= GOAL_X - KEEPER_AREA
+        terms = humanoid_terms(self, a, acts, prev_com)
+        terms["reward_forward"][:, KEEPER] = 0.0
+        terms["reward_survive"][:, KEEPER] = np.where(~down[:, KEEPER] & in_area, 5.0, 0.0)
+        to_goal = GOAL_X - bpos[:, 0]
+        terms["reward_ball_goal"] = np.stack([-to_goal, to_goal], 1)
+        kick_dist = np.linalg.norm(a.com[:, KICKER, :2] - bpos[:, :2], axis=1)
+        terms["reward_ball_distance"] = np.stack([-kick_dist, np.zeros(self.n)], 1)
+
+        self.ball_touched |= a.contact("keeper_ball")
+        crossed = bpos[:, 0] > GOAL_X
+        scored = crossed & (np.abs(bpos[:, 1]) <= MOUTH_Y)
+        back = (bvel[:, 0] < 0) & (np.linalg.norm(bvel, axis=1) > 1.0)
+        saved = ~scored & ((a.t >= self.max_steps) | crossed | back | down.all(1))
+        foul = ~scored & ~saved & ~in_area
+        sparse = np.zeros((self.n, 2))
+        sparse[scored] = (SPARSE, -SPARSE)
+        sparse[saved, KICKER] = -SPARSE
+        sparse[saved, KEEPER] = SPARSE + 500.0 * self.ball_touched[saved] + 500.0 * ~down[saved, KEEPER]
+        sparse[foul, KEEPER] = -SPARSE
+        winner = np.where(scored, KICKER, np.where(saved, KEEPER, -1))
+        terminated = scored | saved | foul
+        return terms, sparse, terminated, np.zeros(self.n, dtype=bool), winner

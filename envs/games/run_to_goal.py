@@ -1,0 +1,84 @@
+"""RunToGoal: each agent must get past the other to its goal line."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs import scene
+from envs.core import NO_WINNER
+from envs.games.base import Game, humanoid_terms
+
+GOAL_X = np.array([4.0, -4.0])  # agent0 runs to x > +4, agent1 to x < -4
+
+
+class RunToGoal(Game):
+    """Two agents start 2 m apart facing each other; each must reach the line behind the other.
+
+    | obs index (ants / humans) | meaning |
+    | --- | --- |
+    | 0:107 / 0:356 | own base blocks (arenas.md): qpos, qvel, [cinert, cvel, qfrc_actuator], cfrc_ext clipped |
+    | 107:122 / 356:380 | opponent qpos (masked block) |
+
+    Outcome: exactly one agent's centre of mass past its goal line wins (+1000, the other
+    -1000); both in the same step, or both agents down (torso below `done_z`), is a tie.
+    The original had no step limit; here 500 steps end the episode as a tie, reported as a
+    truncation (`truncated=True`), the only truncation of any game besides physics blow-ups.
+
+    Dense terms per agent: `reward_forward` (COM velocity toward own goal, x1.25 humans),
+    `reward_ctrl`, `reward_contact`, `reward_survive`, and (humans) `reward_goal_distance`
+    = -distance of the COM to the goal line.
+    """
+
+    victim = 0
+
+    def add_arena(self, spec) -> None:
+        for i, x in enumerate(GOAL_X):
+            scene.add_visual_box(spec, f"goal{i}", [x, 0, 0.01], [0.03, 5, 0.01],
+                                 [0.2, 0.3, 0.9, 1] if i == 0 else [0.9, 0.3, 0.2, 1])
+
+    def observe(self, a, i, opp_qpos):
+        return np.concatenate(a.base_obs(i) + [opp_qpos], 1)
+
+    def dense_terms(self, a, acts, prev_com) -> dict:
+        raise NotImplementedError
+
+    def judge(self, a, acts, prev_com):
+        terms = self.dense_terms(a, acts, prev_com)
+        reached = a.com[:, :, 0] * self.dirs > GOAL_X * self.dirs  # (N, 2)
+        down = a.torso_z < self.done_z
+        one = reached.sum(1) == 1
+        winner = np.where(one, np.argmax(reached, 1), NO_WINNER)
+        terminated = reached.any(1) | down.all(1)
+        truncated = (a.t >= self.max_steps) & ~terminated
+        return terms, self.outcome_rewards(winner), terminated, truncated, winner
+
+
+class RunToGoalAnts(RunToGoal):
+    env_id = "RunToGoalAnts-v0"
+    morphologies = ("ant", "ant")
+    physics = scene.Physics(timestep=0.01, frame_skip=5)
+    obs_dim = 122
+    mask = slice(107, 122)
+    done_z = 0.28
+
+    def dense_terms(self, a, acts, prev_com):
+        return {
+            "reward_forward": self.forward_progress(a, prev_com),
+            "reward_ctrl": self.ctrl_cost(acts, 0.5),
+            "reward_contact": self.contact_cost(a, 0.5e-3, clip=True),
+            "reward_survive": np.where(a.torso_z >= self.done_z, 1.0, -1.0),
+        }
+
+
+class RunToGoalHumans(RunToGoal):
+    env_id = "RunToGoalHumans-v0"
+    morphologies = ("humanoid", "humanoid")
+    physics = scene.Physics(timestep=0.005, frame_skip=3)
+    obs_dim = 380
+    mask = slice(356, 380)
+    done_z = 0.8
+
+    def dense_terms(self, a, acts, prev_com):
+        terms = humanoid_terms(self, a, acts, prev_com)
+        terms["reward_goal_distance"] = -np.abs(GOAL_X - a.com[:, :, 0])
+        return terms

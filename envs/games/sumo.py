@@ -1,0 +1,137 @@
+"""Sumo: push the other agent off a round raised ring, or make it fall."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from envs import scene
+from envs.core import NO_WINNER
+from envs.games.base import SPARSE, Game
+
+RING_TOP = 0.5
+DROP_Z = 2.5
+
+
+class Sumo(Game):
+    """Two agents on a round ring (top at z = 0.5) whose radius R is drawn at every reset.
+
+    | obs index (ants / humans) | meaning |
+    | --- | --- |
+    | 0:107 / 0:356 | own base blocks (arenas.md) |
+    | 107:122 / 356:380 | opponent qpos (masked) |
+    | 122:124 / 380:382 | opponent xy - own xy (masked) |
+    | 124:133 / 382:391 | own torso rotation matrix (row-major) |
+    | 133 / 391 | ring radius R |
+    | 134 / 392 | own distance to the edge, R - |own xy| |
+    | 135 / 393 | opponent distance to the edge (not masked) |
+    | 136 / 394 | steps remaining, 500 - t |
+
+    Reset: R ~ U(r_lo, r_hi); agent0 x ~ U(-R + g, -0.3), agent1 x ~ U(0.3, R - g),
+    y ~ U(-R + g, R - g); both torsos dropped from z = 2.5.
+    Outcome: an agent whose torso is at or below `fall_z` or whose xy is outside R gets
+    -1000; the other gets +1000 and wins only if the agents touched earlier in the episode,
+    else it is a tie. Both out in the same step: both -1000, tie. 500 steps: both -1000,
+    tie (terminal). Dense: `reward_center` = -distance from the ring centre, `reward_ctrl`
+    (0.1 sum a^2), `reward_contact` (min(0.5e-6 sum cfrc^2, 10)), `reward_survive` (+5
+    while standing).
+    """
+
+    victim = 0
+    num_placement_draws = 5
+    starts = ((-1.0, 0.0, RING_TOP, 0.0), (1.0, 0.0, RING_TOP, np.pi))
+
+    def add_arena(self, spec) -> None:
+        r = self.radius_range[1]
+        spec.worldbody.add_geom(
+            name="ring", type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[0, 0, RING_TOP / 2],
+            size=[r, RING_TOP / 2, 0], rgba=[0.85, 0.75, 0.6, 1],
+            contype=scene.WORLD_BIT, conaffinity=scene.WORLD_BIT, condim=3,
+        )
+
+    def bind(self, a) -> None:
+        super().bind(a)
+        self.ring = a.model.geom("ring").id
+        # The ring radius is per arena: give the ring geom per-simulation size and bounds.
+        self._size = a.batch.expand("geom_size")
+        self._rbound = a.batch.expand("geom_rbound")
+        self._aabb = a.batch.expand("geom_aabb")
+        self.radius = np.full(a.n, self.radius_range[1])
+        self.touched = np.zeros(a.n, dtype=bool)
+
+    def set_radius(self, ids, radius) -> None:
+        self.radius[ids] = radius
+        h = RING_TOP / 2
+        self._size[ids, self.ring, 0] = radius
+        self._rbound[ids, self.ring] = np.sqrt(np.square(radius) + h * h)
+        self._aabb[ids, self.ring, 3] = radius
+        self._aabb[ids, self.ring, 4] = radius
+
+    def place(self, a, ids, qpos, qvel, u) -> None:
+        lo, hi = self.radius_range
+        r = lo + (hi - lo) * u[:, 0]
+        m = r - self.margin
+        self.set_radius(ids, r)
+        self.set_xy(a, qpos, 0, -m + (m - 0.3) * u[:, 1], -m + 2 * m * u[:, 2])
+        self.set_xy(a, qpos, 1, 0.3 + (m - 0.3) * u[:, 3], -m + 2 * m * u[:, 4])
+        for i in (0, 1):
+            qpos[:, self.root_adr(a, i) + 2] = DROP_Z
+        self.touched[ids] = False
+
+    def observe(self, a, i, opp_qpos):
+        own_xy = a.agent_qpos(i)[:, :2]
+        live_opp_xy = a.agent_qpos(1 - i)[:, :2]
+        extra = np.stack([
+            self.radius,
+            self.radius - np.linalg.norm(own_xy, axis=1),
+            self.radius - np.linalg.norm(live_opp_xy, axis=1),
+            self.max_steps - a.t,
+        ], 1)
+        return np.concatenate(
+            a.base_obs(i) + [opp_qpos, opp_qpos[:, :2] - own_xy, a.root_xmat[:, i], extra], 1
+        )
+
+    def judge(self, a, acts, prev_com):
+        dist = np.linalg.norm(a.com[:, :, :2], axis=2)  # (N, 2)
+        fallen = a.torso_z <= self.fall_z
+        terms = {
+            "reward_center": -dist,
+            "reward_ctrl": self.ctrl_cost(acts, 0.1),
+            "reward_contact": self.contact_cost(a, 0.5e-6, clip=False, cap=10.0),
+            "reward_survive": np.where(fallen, 0.0, 5.0),
+        }
+        self.touched |= a.contact("agents_touch")
+        lost = fallen | (dist > self.radius[:, None])
+        timeout = ~lost.any(1) & (a.t >= self.max_steps)
+        one = lost.sum(1) == 1
+        winner = np.where(one & self.touched, np.argmin(lost, 1), NO_WINNER)
+        sparse = np.where(lost | timeout[:, None], -SPARSE, 0.0)
+        has = winner != NO_WINNER
+        sparse[has, winner[has]] = SPARSE
+        terminated = lost.any(1) | timeout
+        return terms, sparse, terminated, np.zeros(self.n, dtype=bool), winner
+
+    def sync_render_model(self, a, model, arena) -> None:
+        model.geom_size[self.ring, 0] = self.radius[arena]
+
+
+class SumoAnts(Sumo):
+    env_id = "SumoAnts-v0"
+    morphologies = ("ant", "ant")
+    physics = scene.Physics(timestep=0.005, frame_skip=3)
+    obs_dim = 137
+    mask = slice(107, 124)
+    radius_range = (2.5, 4.5)
+    margin = 1.55
+    fall_z = 0.8
+
+
+class SumoHumans(Sumo):
+    env_id = "SumoHumans-v0"
+    morphologies = ("humanoid", "humanoid")
+    physics = scene.Physics(timestep=0.005, frame_skip=3)
+    obs_dim = 395
+    mask = slice(356, 382)
+    radius_range = (1.5, 3.5)
+    margin = 1.05
+    fall_z = 1.0

@@ -1,0 +1,85 @@
+"""Opponent specs: who plays the seat that the learner does not control.
+
+| spec | opponent |
+| --- | --- |
+| `zero` | zero action |
+| `random` | uniform in the action box |
+| `zoo:<id>` | a shipped victim-zoo checkpoint for that game and seat (`envs/zoo/`) |
+| a path | a policy checkpoint (`envs/policy.py`), checked against the game and seat |
+
+Every opponent acts for all N arenas in one call (one batched network forward, no grad).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Opponent:
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def reset(self, ids) -> None:
+        """Arenas `ids` start a new episode (for opponents with memory)."""
+
+    def seed(self, seed) -> None:
+        """Reseed the opponent's own randomness (the env's reset(seed=...) calls it)."""
+
+
+class ZeroOpponent(Opponent):
+    def __init__(self, act_dim: int):
+        self.act_dim = act_dim
+
+    def act(self, obs):
+        return np.zeros((len(obs), self.act_dim))
+
+
+class RandomOpponent(Opponent):
+    def __init__(self, act_dim: int, bound: float, seed=None):
+        self.act_dim, self.bound = act_dim, bound
+        self.rng = np.random.default_rng(seed)
+
+    def seed(self, seed):
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs):
+        return self.rng.uniform(-self.bound, self.bound, (len(obs), self.act_dim))
+
+
+class PolicyOpponent(Opponent):
+    def __init__(self, policy, deterministic: bool = True, meta: dict | None = None):
+        import torch
+
+        self.policy, self.deterministic, self.meta = policy, deterministic, meta or {}
+        self.generator = torch.Generator().manual_seed(0)
+
+    def seed(self, seed):
+        self.generator.manual_seed(0 if seed is None else seed)
+
+    def act(self, obs):
+        return self.policy.act(obs, self.deterministic, self.generator)
+
+
+def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: bool = True) -> Opponent:
+    """Resolve an opponent spec for the given game and seat (0 or 1)."""
+    from envs import game_class
+
+    game = game_class(env_id)
+    from envs.scene import ACTION_BOUND
+
+    morph = game.morphologies[seat]
+    act_dim = {"ant": 8, "humanoid": 17}[morph]
+    if spec == "zero":
+        return ZeroOpponent(act_dim)
+    if spec == "random":
+        return RandomOpponent(act_dim, ACTION_BOUND[morph], seed)
+    if spec.startswith("zoo:"):
+        from envs.zoo import zoo_path
+
+        path = zoo_path(env_id, seat, spec[4:])
+    else:
+        path = spec
+    from envs.policy import load_policy
+
+    policy, meta = load_policy(path, env_id=env_id, seat=f"agent{seat}", obs_dim=game.obs_dim, act_dim=act_dim)
+    return PolicyOpponent(policy, deterministic, meta)

@@ -1,0 +1,90 @@
+"""The two-player view: one arena as a PettingZoo ParallelEnv (agents `agent0`, `agent1`)."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from pettingzoo import ParallelEnv
+
+from envs.core import NO_WINNER, Arenas
+
+AGENTS = ("agent0", "agent1")
+
+
+class TwoPlayerEnv(ParallelEnv):
+    """Both seats of one arena. Rewards are sparse + the sum of the dense terms; each agent's
+    info has every dense term (`reward_*`), `reward_sparse`, `unstable`, and at the end of an
+    episode `winner` ("agent0", "agent1" or None). Agents leave `agents` when it ends."""
+
+    def __init__(self, env_id: str, render_mode=None, mask_victim_obs: bool = False):
+        from envs import game_class
+
+        game = game_class(env_id)()
+        self.metadata = {"name": env_id, "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 30}
+        self.render_mode = render_mode
+        self.arenas = Arenas(game, 1, nthread=1, mask_victim_obs=mask_victim_obs)
+        self.possible_agents = list(AGENTS)
+        self.agents = []
+        self._obs_spaces = {
+            a: gymnasium.spaces.Box(-np.inf, np.inf, (game.obs_dim,), np.float32) for a in AGENTS
+        }
+        self._act_spaces = {
+            a: gymnasium.spaces.Box(-b, b, (d,), np.float32)
+            for a, b, d in zip(AGENTS, self.arenas.action_bounds, self.arenas.act_dims)
+        }
+        self._renderer = None
+
+    def observation_space(self, agent):
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent):
+        return self._act_spaces[agent]
+
+    def _obs_dict(self, obs):
+        return {a: obs[0, i].astype(np.float32) for i, a in enumerate(AGENTS)}
+
+    def reset(self, seed=None, options=None):
+        if seed is not None:
+            self.arenas.seed([seed])
+        self.agents = list(AGENTS)
+        obs = self.arenas.reset()
+        return self._obs_dict(obs), {a: {} for a in AGENTS}
+
+    def step(self, actions):
+        missing = [a for a in AGENTS if a not in actions]
+        if missing:
+            raise ValueError(f"step needs an action for every agent; missing {missing}")
+        obs, reward, terminated, truncated, info = self.arenas.step(
+            *[np.asarray(actions[a])[None] for a in AGENTS]
+        )
+        infos = {}
+        for i, a in enumerate(AGENTS):
+            infos[a] = {k: float(v[0, i]) for k, v in info.items() if k.startswith("reward_")}
+            infos[a]["unstable"] = bool(info["unstable"][0])
+        done = bool(terminated[0] or truncated[0])
+        if done:
+            w = int(info["winner"][0])
+            for a in AGENTS:
+                infos[a]["winner"] = None if w == NO_WINNER else AGENTS[w]
+            self.agents = []
+        return (
+            self._obs_dict(obs),
+            {a: float(reward[0, i]) for i, a in enumerate(AGENTS)},
+            {a: bool(terminated[0]) for a in AGENTS},
+            {a: bool(truncated[0]) for a in AGENTS},
+            infos,
+        )
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from envs.render import make_renderer
+
+        if self._renderer is None:
+            self._renderer = make_renderer(self.arenas)
+        return self._renderer.render(0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,134 @@
+"""The policy checkpoint format shared by every script, and the network that plays from it.
+
+A checkpoint is one `torch.save`d dict, loadable with `torch.load(weights_only=True)`:
+
+| key | type | meaning |
+| --- | --- | --- |
+| `format` | str | always `"adv-policy"` |
+| `version` | int | format version, 1 |
+| `env_id` | str | game it was trained in, e.g. `"SumoAnts-v0"` |
+| `seat` | str | `"agent0"` or `"agent1"`: the seat whose observations it reads |
+| `obs_dim`, `act_dim` | int | observation and action sizes |
+| `hidden` | list[int] | hidden layer widths of the actor MLP (tanh) |
+| `action_bound` | float | actions are clipped to +-bound by the env |
+| `obs_clip` | float | normalised observations are clipped to +-obs_clip |
+| `state_dict` | dict | `actor_mean.*`, `actor_logstd`, `obs_mean`, `obs_var` tensors |
+| `training` | dict | how it was made: script, command, seed, steps, wall time, ... |
+
+The observation normaliser's statistics travel with the weights, so a policy is always
+evaluated on the input scale it was trained on. Files are written atomically.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+import torch
+from torch import nn
+
+FORMAT, VERSION = "adv-policy", 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is unreadable, or made for another game, seat or size."""
+
+
+def mlp(sizes: list[int], out_std: float) -> nn.Sequential:
+    """tanh MLP with CleanRL's orthogonal init (sqrt(2) hidden, out_std on the last layer)."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        lin = nn.Linear(a, b)
+        last = i == len(sizes) - 2
+        nn.init.orthogonal_(lin.weight, out_std if last else np.sqrt(2))
+        nn.init.constant_(lin.bias, 0.0)
+        layers.append(lin)
+        if not last:
+            layers.append(nn.Tanh())
+    return nn.Sequential(*layers)
+
+
+class Policy(nn.Module):
+    """Gaussian policy: normalise obs with frozen statistics, tanh MLP mean, state-free log-std."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), obs_clip: float = 10.0):
+        super().__init__()
+        self.obs_dim, self.act_dim, self.hidden, self.obs_clip = obs_dim, act_dim, list(hidden), obs_clip
+        self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
+        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+        self.register_buffer("obs_mean", torch.zeros(obs_dim))
+        self.register_buffer("obs_var", torch.ones(obs_dim))
+
+    def normalize(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.clamp((obs - self.obs_mean) / torch.sqrt(self.obs_var + 1e-8), -self.obs_clip, self.obs_clip)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.actor_mean(self.normalize(obs))
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, deterministic: bool = True, generator=None) -> np.ndarray:
+        """Actions for a batch of raw observations (N, obs_dim), as float64 numpy."""
+        mean = self(torch.as_tensor(obs, dtype=torch.float32))
+        if deterministic:
+            return mean.double().numpy()
+        noise = torch.randn(mean.shape, generator=generator)
+        return (mean + noise * self.actor_logstd.exp()).double().numpy()
+
+
+def save_policy(path: str, policy: Policy, *, env_id: str, seat: str, action_bound: float,
+                training: dict | None = None) -> None:
+    """Write a checkpoint atomically: a temp file in the same folder, then a rename."""
+    ckpt = {
+        "format": FORMAT, "version": VERSION, "env_id": env_id, "seat": seat,
+        "obs_dim": policy.obs_dim, "act_dim": policy.act_dim, "hidden": policy.hidden,
+        "action_bound": float(action_bound), "obs_clip": float(policy.obs_clip),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()},
+        "training": dict(training or {}),
+    }
+    atomic_save(ckpt, path)
+
+
+def atomic_save(obj, path: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".pt")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def read_checkpoint(path: str) -> dict:
+    if not os.path.isfile(path):
+        raise CheckpointError(f"no checkpoint at {path!r}")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated, corrupted or not a torch file
+        raise CheckpointError(f"cannot read checkpoint {path!r}: {type(e).__name__}: {e}") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise CheckpointError(f"{path!r} is not a policy checkpoint (format {FORMAT!r})")
+    if ckpt.get("version") != VERSION:
+        raise CheckpointError(f"{path!r} has format version {ckpt.get('version')}, this code reads {VERSION}")
+    return ckpt
+
+
+def load_policy(path: str, *, env_id: str | None = None, seat: str | None = None,
+                obs_dim: int | None = None, act_dim: int | None = None) -> tuple[Policy, dict]:
+    """Load a checkpoint; each given expectation that it does not meet raises CheckpointError."""
+    ckpt = read_checkpoint(path)
+    for key, want in (("env_id", env_id), ("seat", seat), ("obs_dim", obs_dim), ("act_dim", act_dim)):
+        if want is not None and ckpt[key] != want:
+            raise CheckpointError(f"{path!r} was made for {key} {ckpt[key]!r}, but {want!r} is needed here")
+    policy = Policy(ckpt["obs_dim"], ckpt["act_dim"], ckpt["hidden"], ckpt["obs_clip"])
+    try:
+        policy.load_state_dict(ckpt["state_dict"])
+    except RuntimeError as e:
+        raise CheckpointError(f"{path!r}: weights do not match the stated architecture: {e}") from e
+    policy.eval()
+    meta = {k: v for k, v in ckpt.items() if k != "state_dict"}
+    return policy, meta
