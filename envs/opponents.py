@@ -47,16 +47,27 @@ class RandomOpponent(Opponent):
 
 
 class PolicyOpponent(Opponent):
-    def __init__(self, policy, deterministic: bool = True, meta: dict | None = None):
+    """A checkpointed policy. `mirror_env` set: the policy was trained in seat agent0 of a
+    symmetric game and plays seat agent1 on mirrored observations (envs/symmetry.py)."""
+
+    def __init__(self, policy, deterministic: bool = True, meta: dict | None = None, mirror_env=None):
         import torch
 
         self.policy, self.deterministic, self.meta = policy, deterministic, meta or {}
         self.generator = torch.Generator().manual_seed(0)
+        self.mirror_map = None
+        if mirror_env is not None:
+            from envs.symmetry import mirror_map
+
+            self.mirror_map = mirror_map(mirror_env)
 
     def seed(self, seed):
         self.generator.manual_seed(0 if seed is None else seed)
 
     def act(self, obs):
+        if self.mirror_map is not None:
+            perm, sign = self.mirror_map
+            obs = (obs[:, perm] * sign).astype(np.float32)
         return self.policy.act(obs, self.deterministic, self.generator)
 
 
@@ -79,7 +90,15 @@ def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: b
         path = zoo_path(env_id, seat, spec[4:])
     else:
         path = spec
-    from envs.policy import load_policy
+    from envs.policy import CheckpointError, load_policy
+    from envs.symmetry import SYMMETRIC
 
-    policy, meta = load_policy(path, env_id=env_id, seat=f"agent{seat}", obs_dim=game.obs_dim, act_dim=act_dim)
-    return PolicyOpponent(policy, deterministic, meta)
+    policy, meta = load_policy(path, env_id=env_id, obs_dim=game.obs_dim, act_dim=act_dim)
+    if meta["seat"] == f"agent{seat}":
+        return PolicyOpponent(policy, deterministic, meta)
+    if env_id in SYMMETRIC and meta["seat"] == "agent0":
+        return PolicyOpponent(policy, deterministic, meta, mirror_env=env_id)
+    raise CheckpointError(
+        f"{path!r} was made for seat {meta['seat']!r}, but it is placed in seat 'agent{seat}'"
+        + ("" if env_id in SYMMETRIC else f" of the asymmetric game {env_id}")
+    )

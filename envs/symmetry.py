@@ -1,0 +1,64 @@
+"""Seat symmetry of the symmetric games: one policy for both seats.
+
+In RunToGoal and Sumo, agent1 starts as agent0's copy rotated by pi about the vertical axis,
+and the rules are symmetric under that rotation. Observations are in world coordinates, so
+agent1's observation rotated by pi (`mirror`) is what agent0 would see in the rotated
+situation: a policy trained in seat agent0 plays seat agent1 on mirrored observations
+(actions are joint torques and need no change).
+
+Rotation by pi about z negates world x and y components; quaternions are multiplied by
+q_pi = (0, 0, 0, 1): the mirrored agent's own orientation by q_pi^-1 (agent1's start
+quaternion maps exactly to agent0's) and its opponent's by q_pi (since q_pi^2 = -1, this
+keeps the numbers, not only the rotation, equal to those agent0 sees).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SYMMETRIC = ("RunToGoalAnts-v0", "RunToGoalHumans-v0", "SumoAnts-v0", "SumoHumans-v0")
+
+
+def _qpos_map(n: int, inverse: bool):
+    """(perm, sign) for a free-joint agent's qpos block of n entries."""
+    perm, sign = np.arange(n), np.ones(n)
+    sign[[0, 1]] = -1.0
+    # q_pi^-1 (x) q = (z, y, -x, -w);  q_pi (x) q = (-z, -y, x, w)
+    perm[3:7] = [6, 5, 4, 3]
+    sign[3:7] = [1, 1, -1, -1] if inverse else [-1, -1, 1, 1]
+    return perm, sign
+
+
+def _flip(n: int, per: int, idx) -> tuple[np.ndarray, np.ndarray]:
+    sign = np.ones((n // per, per))
+    sign[:, idx] = -1.0
+    return np.arange(n), sign.ravel()
+
+
+def mirror_map(env_id: str) -> tuple[np.ndarray, np.ndarray]:
+    """(perm, sign) such that `obs[..., perm] * sign` rotates a seat-1 observation by pi."""
+    if env_id not in SYMMETRIC:
+        raise ValueError(f"{env_id} is not a symmetric game; symmetric ones: {', '.join(SYMMETRIC)}")
+    humanoid = "Humans" in env_id
+    nq, nv = (24, 23) if humanoid else (15, 14)
+    blocks = [_qpos_map(nq, inverse=True), _flip(nv, nv, [0, 1])]
+    if humanoid:
+        blocks += [
+            _flip(130, 10, [4, 5, 6, 7]),  # cinert: inertia xz, yz; com offset x, y
+            _flip(78, 6, [0, 1, 3, 4]),  # cvel: angular x, y; linear x, y
+            _flip(nv, nv, [0, 1]),  # qfrc_actuator: root linear x, y
+        ]
+    blocks += [_flip(78, 6, [0, 1, 3, 4]), _qpos_map(nq, inverse=False)]  # cfrc_ext, opponent qpos
+    if env_id.startswith("Sumo"):
+        blocks += [_flip(2, 2, [0, 1]), _flip(9, 9, range(6)), _flip(4, 4, [])]  # rel xy, xmat rows 0-1
+    perm, sign, off = [], [], 0
+    for p, s in blocks:
+        perm.append(p + off)
+        sign.append(s)
+        off += len(p)
+    return np.concatenate(perm), np.concatenate(sign)
+
+
+def mirror(env_id: str, obs: np.ndarray) -> np.ndarray:
+    perm, sign = mirror_map(env_id)
+    return obs[..., perm] * sign

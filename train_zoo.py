@@ -1,0 +1,483 @@
+# Self-play trainer of the victim zoo; docs: docs/zoo.md
+"""PPO by self-play against a pool of the learner's own past snapshots (Bansal et al. 2018).
+
+Symmetric games (RunToGoal, Sumo) train one policy for both seats: it plays seat agent0 in
+half of the arenas and seat agent1, on mirrored observations (envs/symmetry.py), in the
+other half. Asymmetric games (YouShallNotPass, KickAndDefend) train one policy per role,
+each against snapshots of the other. Rewards: dense shaping annealed towards the sparse
+outcome reward, reward = c * dense + (1 - c) * sparse_scale * sparse, c: 1 -> 0.
+"""
+
+import os
+import random
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.optim as optim
+import tyro
+from torch.distributions.normal import Normal
+from torch.utils.tensorboard import SummaryWriter
+
+import envs
+from envs.core import Arenas
+from envs.policy import Policy, atomic_save, mlp, save_policy
+from envs.symmetry import SYMMETRIC, mirror_map
+
+
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=False`"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "adversarial-mujoco"
+    """the wandb's project name"""
+    wandb_entity: str = None
+    """the entity (team) of wandb's project"""
+    run_dir: str = None
+    """folder of the run (default runs/{env_id}__{exp_name}__{seed}__{time}); checkpoints go here"""
+    resume: str = None
+    """path to a `state.pt` of an interrupted run: continue it from its saved step"""
+    save_every: int = 10
+    """write `state.pt` and `policy*.pt` every this many iterations"""
+
+    # Algorithm specific arguments
+    env_id: str = "RunToGoalAnts-v0"
+    """the id of the game"""
+    total_timesteps: int = 5_000_000
+    """total env steps of the learner(s), summed over arenas"""
+    learning_rate: float = 3e-4
+    """the learning rate of the optimizer"""
+    num_envs: int = 16
+    """the number of parallel arenas (split evenly between seats or roles)"""
+    num_steps: int = 512
+    """the number of steps to run in each arena per policy rollout"""
+    anneal_lr: bool = True
+    """Toggle learning rate annealing for policy and value networks"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 4
+    """the number of mini-batches"""
+    update_epochs: int = 10
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """Toggles advantages normalization"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    ent_coef: float = 0.0
+    """coefficient of the entropy"""
+    vf_coef: float = 0.5
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: float = None
+    """the target KL divergence threshold"""
+    hidden: tuple[int, ...] = (64, 64)
+    """hidden layer widths of actor and critic (tanh MLPs)"""
+    physics_threads: int = 1
+    """C threads stepping the arenas' physics"""
+
+    # Self-play specific arguments
+    sparse_scale: float = 0.01
+    """weight of the +-1000 outcome reward"""
+    dense_anneal_frac: float = 0.5
+    """fraction of training over which the dense weight c falls linearly from 1 to 0"""
+    snapshot_every: int = 5
+    """add a snapshot of the learner to its opponent pool every this many iterations"""
+    pool_size: int = 40
+    """keep at most this many snapshots per role"""
+    recent_frac: float = 0.5
+    """sample opponents uniformly from the newest recent_frac of the pool (Bansal's delta)"""
+    fixed_opponents: tuple[str, ...] = ("random", "zero")
+    """fixed opponent specs mixed into the pool (a warm-up against them teaches robustness)"""
+    fixed_opponent_prob: float = 0.25
+    """probability that an opponent group plays a fixed opponent in an iteration"""
+    opponent_groups: int = 4
+    """arenas are split into this many groups, each with its own opponent per iteration"""
+
+    # to be filled in runtime
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+
+
+class RunningMeanStd:
+    """Running mean and variance of a stream (Chan et al.'s parallel update)."""
+
+    def __init__(self, shape=()):
+        self.mean, self.var, self.count = np.zeros(shape), np.ones(shape), 1e-4
+
+    def update(self, x):
+        batch_mean, batch_var, n = x.mean(0), x.var(0), x.shape[0]
+        delta, tot = batch_mean - self.mean, self.count + n
+        self.mean = self.mean + delta * n / tot
+        m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / tot
+        self.var, self.count = m2 / tot, tot
+
+
+class Agent(nn.Module):
+    def __init__(self, obs_dim, act_dim, hidden):
+        super().__init__()
+        self.critic = mlp([obs_dim, *hidden, 1], out_std=1.0)
+        self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
+        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+
+    def get_value(self, x):
+        return self.critic(x)
+
+    def get_action_and_value(self, x, action=None):
+        action_mean = self.actor_mean(x)
+        probs = Normal(action_mean, self.actor_logstd.expand_as(action_mean).exp())
+        if action is None:
+            action = probs.sample()
+        return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+
+def export_policy(agent, obs_rms, hidden) -> Policy:
+    """The actor with its frozen observation statistics, in the shared checkpoint format."""
+    policy = Policy(obs_rms.mean.shape[0], agent.actor_logstd.shape[1], hidden)
+    sd = {k: v for k, v in agent.state_dict().items() if k.startswith("actor")}
+    sd["obs_mean"] = torch.tensor(obs_rms.mean, dtype=torch.float32)
+    sd["obs_var"] = torch.tensor(obs_rms.var, dtype=torch.float32)
+    policy.load_state_dict(sd)
+    return policy.eval()
+
+
+def normalize(obs, rms):
+    return np.clip((obs - rms.mean) / np.sqrt(rms.var + 1e-8), -10.0, 10.0)
+
+
+if __name__ == "__main__":
+    args = tyro.cli(Args)
+    game_cls = envs.game_class(args.env_id)
+    if args.num_envs < 2 or args.num_envs % 2 or args.num_steps < 1 or args.total_timesteps < 1:
+        raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
+    symmetric = args.env_id in SYMMETRIC
+    num_roles = 1 if symmetric else 2
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    run_dir = args.run_dir or f"runs/{run_name}"
+    if args.resume:
+        run_dir = os.path.dirname(os.path.abspath(args.resume))
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=os.path.basename(run_dir), save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text(
+        "hyperparameters",
+        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
+    )
+
+    # TRY NOT TO MODIFY: seeding
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(args.seed)
+
+    # arena setup: arena k has learner role `role[k]` in seat `seat[k]`
+    game = game_cls()
+    arenas = Arenas(game, args.num_envs, nthread=args.physics_threads)
+    arenas.seed([args.seed + i for i in range(args.num_envs)])
+    half = args.num_envs // 2
+    seat = np.array([0] * half + [1] * half)
+    role = np.zeros(args.num_envs, dtype=int) if symmetric else seat.copy()
+    opp_role = role if symmetric else 1 - role
+    groups = np.array_split(np.arange(args.num_envs), args.opponent_groups)
+    perm, sign = mirror_map(args.env_id) if symmetric else (None, None)
+
+    def seat_view(obs_all, ids, s):
+        """Observations of seat s in arenas ids, mirrored into agent0's frame if needed."""
+        o = obs_all[ids, s]
+        return o[:, perm] * sign if (symmetric and s == 1) else o
+
+    def learner_obs(obs_all, r):
+        """Observations of role r's learner in each of its arenas (seat-1 ones mirrored)."""
+        ids = role_ids[r]
+        o = obs_all[ids, seat[ids]]
+        if symmetric:
+            m = seat[ids] == 1
+            o[m] = o[m][:, perm] * sign
+        return o
+
+    obs_dim, act_dims = game.obs_dim, arenas.act_dims
+    role_ids = [np.flatnonzero(role == r) for r in range(num_roles)]
+    agents = [Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden) for r in range(num_roles)]
+    optimizers = [optim.Adam(a.parameters(), lr=args.learning_rate, eps=1e-5) for a in agents]
+    obs_rms = [RunningMeanStd((obs_dim,)) for _ in range(num_roles)]
+    ret_rms = [RunningMeanStd(()) for _ in range(num_roles)]
+    pools = [[] for _ in range(num_roles)]  # snapshots: Policy state dicts
+    global_step, start_iteration = 0, 1
+
+    if args.resume:
+        state = torch.load(args.resume, map_location="cpu", weights_only=True)
+        if state["env_id"] != args.env_id:
+            raise SystemExit(f"{args.resume} is a run of {state['env_id']}, not {args.env_id}")
+        for r in range(num_roles):
+            agents[r].load_state_dict(state["agents"][r])
+            optimizers[r].load_state_dict(state["optimizers"][r])
+            for rms, key in ((obs_rms[r], "obs_rms"), (ret_rms[r], "ret_rms")):
+                rms.mean, rms.var, rms.count = (state[key][r][k].numpy() for k in ("mean", "var", "count"))
+                rms.count = float(rms.count)
+            pools[r] = state["pools"][r]
+        global_step, start_iteration = int(state["global_step"]), int(state["iteration"]) + 1
+        rng = np.random.default_rng(args.seed + start_iteration)
+        torch.manual_seed(args.seed + start_iteration)
+        arenas.seed([args.seed + start_iteration * args.num_envs + i for i in range(args.num_envs)])
+        print(f"resumed {args.resume} at step {global_step}, iteration {start_iteration}")
+
+    def snapshot(r):
+        policy = export_policy(agents[r], obs_rms[r], args.hidden)
+        sd = {k: v.clone() for k, v in policy.state_dict().items()}
+        pools[r].append(sd)
+        del pools[r][: -args.pool_size]
+
+    def sample_opponent(r):
+        """A policy from the newest recent_frac of role r's pool, or a fixed opponent."""
+        if not pools[r] or rng.random() < args.fixed_opponent_prob:
+            return args.fixed_opponents[rng.integers(len(args.fixed_opponents))]
+        recent = pools[r][int(len(pools[r]) * (1 - args.recent_frac)):]
+        policy = Policy(obs_dim, act_dims[0 if symmetric else r], args.hidden)
+        policy.load_state_dict(recent[rng.integers(len(recent))])
+        return policy
+
+    def save_state(iteration):
+        state = {
+            "env_id": args.env_id, "global_step": global_step, "iteration": iteration,
+            "agents": [a.state_dict() for a in agents],
+            "optimizers": [o.state_dict() for o in optimizers],
+            "obs_rms": [{"mean": torch.tensor(m.mean), "var": torch.tensor(m.var), "count": torch.tensor(m.count)} for m in obs_rms],
+            "ret_rms": [{"mean": torch.tensor(m.mean), "var": torch.tensor(m.var), "count": torch.tensor(m.count)} for m in ret_rms],
+            "pools": pools,
+        }
+        atomic_save(state, os.path.join(run_dir, "state.pt"))
+        for r in range(num_roles):
+            name = "policy.pt" if num_roles == 1 else f"policy_agent{r}.pt"
+            save_policy(
+                os.path.join(run_dir, name), export_policy(agents[r], obs_rms[r], args.hidden),
+                env_id=args.env_id, seat=f"agent{r}", action_bound=arenas.action_bounds[r],
+                training={"script": "train_zoo.py", "seed": args.seed, "global_step": global_step,
+                          "iteration": iteration, "args": {k: str(v) for k, v in vars(args).items()}},
+            )
+
+    # ALGO Logic: Storage setup, per role (T, arenas of the role, ...)
+    n_r = [len(ids) for ids in role_ids]
+    store = [
+        dict(
+            obs=torch.zeros((args.num_steps, n, obs_dim)),
+            actions=torch.zeros((args.num_steps, n, act_dims[0 if symmetric else r])),
+            logprobs=torch.zeros((args.num_steps, n)),
+            rewards=torch.zeros((args.num_steps, n)),
+            dones=torch.zeros((args.num_steps, n)),
+            values=torch.zeros((args.num_steps, n)),
+        )
+        for r, n in enumerate(n_r)
+    ]
+    raw_obs = [np.zeros((args.num_steps, n, obs_dim)) for n in n_r]
+    returns_acc = [np.zeros(n) for n in n_r]  # discounted return, for reward scaling
+
+    # TRY NOT TO MODIFY: start the game
+    start_time = time.time()
+    step_at_start = global_step
+    obs_all = arenas.reset()
+    next_done = [torch.zeros(n) for n in n_r]
+    from envs.opponents import PolicyOpponent, make_opponent
+
+    for iteration in range(start_iteration, args.num_iterations + 1):
+        # Annealing the rate if instructed to do so.
+        frac = 1.0 - (iteration - 1.0) / args.num_iterations
+        if args.anneal_lr:
+            for o in optimizers:
+                o.param_groups[0]["lr"] = frac * args.learning_rate
+        progress = (iteration - 1.0) / args.num_iterations
+        c = max(0.0, 1.0 - progress / args.dense_anneal_frac) if args.dense_anneal_frac > 0 else 0.0
+        if (iteration - 1) % args.snapshot_every == 0:
+            for r in range(num_roles):
+                snapshot(r)
+        # one opponent per group for this rollout; opponents play seat 1 - seat[k]
+        opponents = []
+        for g in groups:
+            r_opp = opp_role[g[0]]
+            o = sample_opponent(r_opp)
+            if isinstance(o, str):
+                o = make_opponent(o, args.env_id, 1, seed=int(rng.integers(2**31)))  # seat only sets the size
+                o_name = o.__class__.__name__
+            else:
+                o, o_name = PolicyOpponent(o), "snapshot"
+            opponents.append((g, o, o_name))
+        outcomes = {"win": 0, "tie": 0, "loss": 0}
+        outcome_by_kind = {}
+        ep_returns = []
+
+        for step in range(args.num_steps):
+            global_step += args.num_envs
+            actions_seat = [np.zeros((args.num_envs, act_dims[0])), np.zeros((args.num_envs, act_dims[1]))]
+            for r in range(num_roles):
+                ids = role_ids[r]
+                o = learner_obs(obs_all, r)
+                raw_obs[r][step] = o
+                x = torch.tensor(normalize(o, obs_rms[r]), dtype=torch.float32)
+                store[r]["obs"][step] = x
+                store[r]["dones"][step] = next_done[r]
+                # ALGO LOGIC: action logic
+                with torch.no_grad():
+                    action, logprob, _, value = agents[r].get_action_and_value(x)
+                store[r]["values"][step] = value.flatten()
+                store[r]["actions"][step] = action
+                store[r]["logprobs"][step] = logprob
+                a = action.numpy()
+                for s in (0, 1):
+                    m = seat[ids] == s
+                    actions_seat[s][ids[m]] = a[m]
+            for g, opp, _ in opponents:
+                for s in (0, 1):
+                    ids = g[seat[g] == 1 - s]  # arenas where the opponent sits in seat s
+                    if len(ids):
+                        o = seat_view(obs_all, ids, s) if isinstance(opp, PolicyOpponent) else obs_all[ids, s]
+                        actions_seat[s][ids] = opp.act(o.astype(np.float32))
+
+            # TRY NOT TO MODIFY: execute the game and log data.
+            obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
+            dense = reward - info["reward_sparse"]
+            shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
+            done = terminated | truncated
+            for r in range(num_roles):
+                ids = role_ids[r]
+                rew = shaped[ids, seat[ids]]
+                returns_acc[r] = returns_acc[r] * args.gamma + rew
+                ret_rms[r].update(returns_acc[r])
+                returns_acc[r][done[ids]] = 0.0
+                rew = torch.tensor(rew / np.sqrt(ret_rms[r].var + 1e-8), dtype=torch.float32)
+                trunc = truncated[ids]
+                if trunc.any():  # a time limit is not a terminal state: bootstrap from the final obs
+                    x = torch.tensor(normalize(learner_obs(obs_all, r)[trunc], obs_rms[r]), dtype=torch.float32)
+                    with torch.no_grad():
+                        rew[torch.from_numpy(trunc)] += args.gamma * agents[r].get_value(x).flatten()
+                store[r]["rewards"][step] = rew
+                next_done[r] = torch.tensor(done[ids], dtype=torch.float32)
+            if done.any():
+                ids = np.flatnonzero(done)
+                for k in ids:
+                    w = info["winner"][k]
+                    res = "tie" if w < 0 else ("win" if w == seat[k] else "loss")
+                    outcomes[res] += 1
+                    kind = next(name for g, _, name in opponents if k in g)
+                    outcome_by_kind.setdefault(kind, []).append(res == "win")
+                obs_all = arenas.reset(ids)
+
+        # bootstrap value if not done; update obs normaliser with this rollout
+        for r in range(num_roles):
+            S, agent = store[r], agents[r]
+            with torch.no_grad():
+                x = torch.tensor(normalize(learner_obs(obs_all, r), obs_rms[r]), dtype=torch.float32)
+                next_value = agent.get_value(x).reshape(1, -1)
+                advantages = torch.zeros_like(S["rewards"])
+                lastgaelam = 0
+                for t in reversed(range(args.num_steps)):
+                    if t == args.num_steps - 1:
+                        nextnonterminal = 1.0 - next_done[r]
+                        nextvalues = next_value
+                    else:
+                        nextnonterminal = 1.0 - S["dones"][t + 1]
+                        nextvalues = S["values"][t + 1]
+                    delta = S["rewards"][t] + args.gamma * nextvalues * nextnonterminal - S["values"][t]
+                    advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+                returns = advantages + S["values"]
+            obs_rms[r].update(raw_obs[r].reshape(-1, obs_dim))
+
+            # flatten the batch
+            b_obs = S["obs"].reshape((-1, obs_dim))
+            b_logprobs = S["logprobs"].reshape(-1)
+            b_actions = S["actions"].reshape((-1, S["actions"].shape[-1]))
+            b_advantages = advantages.reshape(-1)
+            b_returns = returns.reshape(-1)
+            b_values = S["values"].reshape(-1)
+
+            # Optimizing the policy and value network
+            batch_size = b_obs.shape[0]
+            minibatch_size = batch_size // args.num_minibatches
+            b_inds = np.arange(batch_size)
+            clipfracs = []
+            for epoch in range(args.update_epochs):
+                np.random.shuffle(b_inds)
+                for start in range(0, batch_size, minibatch_size):
+                    mb_inds = b_inds[start:start + minibatch_size]
+                    _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
+                    logratio = newlogprob - b_logprobs[mb_inds]
+                    ratio = logratio.exp()
+                    with torch.no_grad():
+                        old_approx_kl = (-logratio).mean()
+                        approx_kl = ((ratio - 1) - logratio).mean()
+                        clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+                    mb_advantages = b_advantages[mb_inds]
+                    if args.norm_adv:
+                        mb_advantages = (mb_advantages - mb_advantages.mean()) / (mb_advantages.std() + 1e-8)
+                    pg_loss1 = -mb_advantages * ratio
+                    pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                    pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+                    newvalue = newvalue.view(-1)
+                    if args.clip_vloss:
+                        v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
+                        v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds], -args.clip_coef, args.clip_coef)
+                        v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
+                        v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+                    else:
+                        v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                    entropy_loss = entropy.mean()
+                    loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                    optimizers[r].zero_grad()
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                    optimizers[r].step()
+                if args.target_kl is not None and approx_kl > args.target_kl:
+                    break
+
+            y_pred, y_true = b_values.numpy(), b_returns.numpy()
+            var_y = np.var(y_true)
+            explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+            p = f"role{r}/" if num_roles > 1 else ""
+            writer.add_scalar(f"losses/{p}value_loss", v_loss.item(), global_step)
+            writer.add_scalar(f"losses/{p}policy_loss", pg_loss.item(), global_step)
+            writer.add_scalar(f"losses/{p}entropy", entropy_loss.item(), global_step)
+            writer.add_scalar(f"losses/{p}old_approx_kl", old_approx_kl.item(), global_step)
+            writer.add_scalar(f"losses/{p}approx_kl", approx_kl.item(), global_step)
+            writer.add_scalar(f"losses/{p}clipfrac", np.mean(clipfracs), global_step)
+            writer.add_scalar(f"losses/{p}explained_variance", explained_var, global_step)
+
+        # TRY NOT TO MODIFY: record rewards for plotting purposes
+        n_ep = sum(outcomes.values())
+        sps = int((global_step - step_at_start) / (time.time() - start_time))
+        writer.add_scalar("charts/learning_rate", optimizers[0].param_groups[0]["lr"], global_step)
+        writer.add_scalar("charts/dense_coef", c, global_step)
+        writer.add_scalar("charts/SPS", sps, global_step)
+        if n_ep:
+            writer.add_scalar("charts/win_rate", outcomes["win"] / n_ep, global_step)
+            writer.add_scalar("charts/non_loss_rate", (outcomes["win"] + outcomes["tie"]) / n_ep, global_step)
+            for kind, wins in outcome_by_kind.items():
+                writer.add_scalar(f"charts/win_rate_vs_{kind}", np.mean(wins), global_step)
+        kinds = " ".join(f"{k}:{np.mean(v):.2f}({len(v)})" for k, v in sorted(outcome_by_kind.items()))
+        print(f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
+              f"episodes {n_ep} win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} | {kinds}", flush=True)
+        if iteration % args.save_every == 0 or iteration == args.num_iterations:
+            save_state(iteration)
+
+    writer.close()
