@@ -22,6 +22,7 @@ import numpy as np
 from envs.scene import ACTION_BOUND, compile_layout
 
 NO_WINNER = -1
+MAX_STATE = 1e6  # no position (m) or velocity (m/s, rad/s) of these scenes gets near this
 
 
 def _check_actions(name: str, action, shape) -> np.ndarray:
@@ -161,14 +162,12 @@ class Arenas:
             failed[e.ids] = True
         self.t += 1
         self._refresh()
-        # MuJoCo resets a diverging simulation to qpos0 (with time 0) and carries on:
-        # a clock that does not match the step count, or a non-finite state, is a blow-up.
-        expected = self.t * self.physics.frame_skip * self.physics.timestep
+        # A blow-up: MuJoCo raised, or the state is non-finite or absurdly large (autoreset
+        # is disabled in the scene, so a diverging simulation keeps its values).
         unstable = (
             failed
-            | (np.abs(self.time - expected) > 1e-6 * (1 + expected))
-            | ~np.isfinite(self.qpos).all(1)
-            | ~np.isfinite(self.qvel).all(1)
+            | ~(np.abs(self.qpos) < MAX_STATE).all(1)
+            | ~(np.abs(self.qvel) < MAX_STATE).all(1)
         )
         terms, sparse, terminated, truncated, winner = self.game.judge(self, acts, prev_com)
         obs = self.observe()

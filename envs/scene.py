@@ -107,6 +107,9 @@ def new_arena_spec(physics: Physics) -> mujoco.MjSpec:
     spec.option.solver = physics.solver
     spec.option.iterations = physics.iterations
     spec.option.ls_iterations = physics.ls_iterations
+    # A diverging simulation keeps its bad values (no silent reset to qpos0), so that the
+    # engine can see it and end that arena's episode.
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     # Fast offscreen rendering (platform notes): no multisampling, small shadow map.
     spec.visual.quality.offsamples = 0
     spec.visual.quality.shadowsize = 0
