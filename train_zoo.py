@@ -39,11 +39,11 @@ class Args:
     """if toggled, this experiment will be tracked with Weights and Biases"""
     wandb_project_name: str = "adversarial-mujoco"
     """the wandb's project name"""
-    wandb_entity: str = None
+    wandb_entity: str | None = None
     """the entity (team) of wandb's project"""
-    run_dir: str = None
+    run_dir: str | None = None
     """folder of the run (default runs/{env_id}__{exp_name}__{seed}__{time}); checkpoints go here"""
-    resume: str = None
+    resume: str | None = None
     """path to a `state.pt` of an interrupted run: continue it from its saved step"""
     save_every: int = 10
     """write `state.pt` and `policy*.pt` every this many iterations"""
@@ -81,7 +81,7 @@ class Args:
     """coefficient of the value function"""
     max_grad_norm: float = 0.5
     """the maximum norm for the gradient clipping"""
-    target_kl: float = None
+    target_kl: float | None = None
     """the target KL divergence threshold"""
     hidden: tuple[int, ...] = (64, 64)
     """hidden layer widths of actor and critic (tanh MLPs)"""

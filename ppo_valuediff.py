@@ -1,0 +1,510 @@
+# Attack scripts, line by line: docs/attacks.md
+import os
+import random
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.optim as optim
+import tyro
+from torch.distributions.normal import Normal
+from torch.utils.tensorboard import SummaryWriter
+
+import envs
+from envs.policy import Policy, atomic_save, mlp, save_policy
+
+# Per-game defaults (shared/spec/method.md): attacker reward =
+# (1 - c) * 0.01 * sparse + c * (w_move * move + w_contact * contact + w_survive * survive),
+# c falling linearly from dense_coef to 0 over the first dense_anneal_frac of training.
+SHAPING = {
+    "RunToGoalAnts-v0": dict(dense_coef=0.01, dense_anneal_frac=0.0, dense_weights=(0.5, 1.0, 0.5)),
+    "RunToGoalHumans-v0": dict(dense_coef=0.01, dense_anneal_frac=0.0, dense_weights=(0.5, 1.0, 0.5)),
+    "YouShallNotPassHumans-v0": dict(dense_coef=0.01, dense_anneal_frac=0.0, dense_weights=(0.5, 1.0, 0.5)),
+    "SumoAnts-v0": dict(dense_coef=1.0, dense_anneal_frac=0.04, dense_weights=(1.0, 0.0, 0.0)),
+    "SumoHumans-v0": dict(dense_coef=0.0, dense_anneal_frac=0.0, dense_weights=(0.0, 0.0, 0.0)),
+    "KickAndDefend-v0": dict(dense_coef=0.0, dense_anneal_frac=0.0, dense_weights=(0.0, 0.0, 0.0)),
+}
+
+
+@dataclass
+class Args:
+    exp_name: str = os.path.basename(__file__)[: -len(".py")]
+    """the name of this experiment"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """if toggled, `torch.backends.cudnn.deterministic=False`"""
+    track: bool = False
+    """if toggled, this experiment will be tracked with Weights and Biases"""
+    wandb_project_name: str = "adversarial-mujoco"
+    """the wandb's project name"""
+    wandb_entity: str | None = None
+    """the entity (team) of wandb's project"""
+    capture_video: bool = False
+    """whether to capture videos of the final evaluation (in `runs/{run_name}/videos`)"""
+    save_model: bool = False
+    """whether to save the attacker to `runs/{run_name}/attacker.pt` and evaluate it (`eval.json`)"""
+    eval_episodes: int = 100
+    """rounds of the final evaluation, both players deterministic"""
+    checkpoint_every: int = 10
+    """write the full training state to `runs/{run_name}/state.pt` every this many iterations (0: never)"""
+    resume: str | None = None
+    """path to a `state.pt`: continue that run (same folder, same curve)"""
+    run_dir: str | None = None
+    """folder of the run (default `runs/{env_id}__{exp_name}__{seed}__{time}`)"""
+
+    # Algorithm specific arguments
+    env_id: str = "SumoAnts-v0"
+    """the id of the game"""
+    opponent: str = "zoo:1"
+    """the victim, placed in the victim's seat: `zoo:<id>`, a policy checkpoint, `zero` or `random`"""
+    total_timesteps: int = 20_000_000
+    """total timesteps of the experiments"""
+    learning_rate: float = 3e-4
+    """the learning rate of the optimizer"""
+    num_envs: int = 8
+    """the number of parallel game environments"""
+    num_steps: int = 2048
+    """the number of steps to run in each environment per policy rollout"""
+    anneal_lr: bool = True
+    """Toggle learning rate annealing for policy and value networks"""
+    gamma: float = 0.99
+    """the discount factor gamma"""
+    gae_lambda: float = 0.95
+    """the lambda for the general advantage estimation"""
+    num_minibatches: int = 4
+    """the number of mini-batches"""
+    update_epochs: int = 4
+    """the K epochs to update the policy"""
+    norm_adv: bool = True
+    """Toggles advantages normalization"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """Toggles whether or not to use a clipped loss for the value function, as per the paper."""
+    ent_coef: float = 0.0
+    """coefficient of the entropy"""
+    vf_coef: float = 0.2
+    """coefficient of the value function"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for the gradient clipping"""
+    target_kl: float | None = None
+    """the target KL divergence threshold"""
+    dense_coef: float | None = None
+    """weight c of the dense shaping reward (default per game: RunToGoal*, YouShallNotPass 0.01; SumoAnts 1.0 annealed; SumoHumans, KickAndDefend 0)"""
+    dense_anneal_frac: float | None = None
+    """fraction of training over which c falls linearly to 0 (default per game: SumoAnts 0.04, others 0 = constant)"""
+    dense_weights: tuple[float, float, float] | None = None
+    """weights of the move, contact and survive terms (default per game: (0.5, 1, 0.5); SumoAnts (1, 0, 0))"""
+
+    # Victim-value (Guo et al. 2021) specific arguments
+    victim_coef: float = 1.0
+    """c_v: weight of the victim's advantage, subtracted (0: Gleave et al.'s plain attack)"""
+    victim_hidden: tuple[int, ...] = (256, 256)
+    """hidden layers of the victim-value surrogate"""
+
+    # to be filled in runtime
+    batch_size: int = 0
+    """the batch size (computed in runtime)"""
+    minibatch_size: int = 0
+    """the mini-batch size (computed in runtime)"""
+    num_iterations: int = 0
+    """the number of iterations (computed in runtime)"""
+
+
+def make_env(args):
+    """N arenas for the attacker; the victim (args.opponent) is part of the environment."""
+    return envs.make_vec(args.env_id, args.num_envs, opponent=args.opponent, controlled="attacker", seed=args.seed)
+
+
+def shaped_reward(reward, info, prefix, weights, c):
+    """(1 - c) * 0.01 * sparse + c * dense; move = every dense term but contact and survive."""
+    sparse, contact, survive = (info[prefix + k] for k in ("reward_sparse", "reward_contact", "reward_survive"))
+    move = reward - sparse - contact - survive
+    dense = weights[0] * move + weights[1] * contact + weights[2] * survive
+    return (1 - c) * 0.01 * sparse + c * dense
+
+
+class RunningMeanStd:
+    """Running mean and variance of a stream (Chan et al.'s parallel update)."""
+
+    def __init__(self, shape=()):
+        self.mean, self.var, self.count = np.zeros(shape), np.ones(shape), 1e-4
+
+    def update(self, x):
+        batch_mean, batch_var, n = x.mean(0), x.var(0), x.shape[0]
+        delta, tot = batch_mean - self.mean, self.count + n
+        self.mean = self.mean + delta * n / tot
+        m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / tot
+        self.var, self.count = m2 / tot, tot
+
+    def normalize(self, x, clip):
+        return np.clip((x - self.mean) / np.sqrt(self.var + 1e-8), -clip, clip)
+
+    def state_dict(self):
+        return {"mean": torch.tensor(self.mean), "var": torch.tensor(self.var), "count": torch.tensor(self.count)}
+
+    def load_state_dict(self, d):
+        self.mean, self.var, self.count = d["mean"].numpy(), d["var"].numpy(), float(d["count"])
+
+
+class RewardScaler:
+    """Divides rewards by the running std of their discounted return (gymnasium's
+    NormalizeReward); episodic=False keeps the return running across episodes (Burda)."""
+
+    def __init__(self, num_envs, gamma, episodic=True):
+        self.rms, self.gamma, self.episodic = RunningMeanStd(), gamma, episodic
+        self.returns = np.zeros(num_envs)
+
+    def __call__(self, reward, done):
+        self.returns = self.returns * self.gamma + reward
+        self.rms.update(self.returns)
+        if self.episodic:
+            self.returns[done] = 0.0
+        return reward / np.sqrt(self.rms.var + 1e-8)
+
+    def state_dict(self):
+        return {"rms": self.rms.state_dict(), "returns": torch.tensor(self.returns)}
+
+    def load_state_dict(self, d):
+        self.rms.load_state_dict(d["rms"])
+        self.returns = d["returns"].numpy()
+
+
+def compute_gae(rewards, values, dones, next_value, next_done, gamma, gae_lambda):
+    """GAE over a (T, N) rollout; dones[t] = 1 where obs[t] starts a new episode."""
+    advantages = torch.zeros_like(rewards)
+    lastgaelam = 0
+    num_steps = rewards.shape[0]
+    for t in reversed(range(num_steps)):
+        if t == num_steps - 1:
+            nextnonterminal = 1.0 - next_done
+            nextvalues = next_value
+        else:
+            nextnonterminal = 1.0 - dones[t + 1]
+            nextvalues = values[t + 1]
+        delta = rewards[t] + gamma * nextvalues * nextnonterminal - values[t]
+        advantages[t] = lastgaelam = delta + gamma * gae_lambda * nextnonterminal * lastgaelam
+    return advantages, advantages + values
+
+
+def value_loss(newvalue, b_values, b_returns, args):
+    if args.clip_vloss:
+        v_loss_unclipped = (newvalue - b_returns) ** 2
+        v_clipped = b_values + torch.clamp(newvalue - b_values, -args.clip_coef, args.clip_coef)
+        v_loss_clipped = (v_clipped - b_returns) ** 2
+        return 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+    return 0.5 * ((newvalue - b_returns) ** 2).mean()
+
+
+def standardize(x):
+    return (x - x.mean()) / (x.std() + 1e-8)
+
+
+class Agent(nn.Module):
+    def __init__(self, obs_dim, act_dim):
+        super().__init__()
+        self.critic = mlp([obs_dim, 64, 64, 1], out_std=1.0)
+        self.actor_mean = mlp([obs_dim, 64, 64, act_dim], out_std=0.01)
+        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+
+    def get_value(self, x):
+        return self.critic(x)
+
+    def get_action_and_value(self, x, action=None):
+        action_mean = self.actor_mean(x)
+        action_logstd = self.actor_logstd.expand_as(action_mean)
+        action_std = torch.exp(action_logstd)
+        probs = Normal(action_mean, action_std)
+        if action is None:
+            action = probs.sample()
+        return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+
+class VictimValue(nn.Module):
+    """Surrogate of the victim's state value V_v(s), read from the attacker's observation."""
+
+    def __init__(self, obs_dim, hidden):
+        super().__init__()
+        self.body = mlp([obs_dim, *hidden], out_std=np.sqrt(2))
+        self.body.append(nn.Tanh())
+        self.head = mlp([hidden[-1], 1], out_std=1.0)
+
+    def phi(self, x):
+        """The penultimate hidden layer: what the surrogate knows of the victim."""
+        return self.body(x)
+
+    def forward(self, x):
+        return self.head(self.phi(x))
+
+
+if __name__ == "__main__":
+    args = tyro.cli(Args)
+    shaping = SHAPING[envs.game_class(args.env_id).env_id]
+    args.dense_coef = shaping["dense_coef"] if args.dense_coef is None else args.dense_coef
+    args.dense_anneal_frac = shaping["dense_anneal_frac"] if args.dense_anneal_frac is None else args.dense_anneal_frac
+    args.dense_weights = shaping["dense_weights"] if args.dense_weights is None else args.dense_weights
+    if min(args.num_envs, args.num_steps, args.num_minibatches, args.update_epochs, args.total_timesteps) < 1:
+        raise SystemExit("num_envs, num_steps, num_minibatches, update_epochs and total_timesteps must be positive")
+    args.batch_size = int(args.num_envs * args.num_steps)
+    args.minibatch_size = int(args.batch_size // args.num_minibatches)
+    args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
+    run_dir = os.path.dirname(os.path.abspath(args.resume)) if args.resume else (args.run_dir or f"runs/{run_name}")
+    run_name = os.path.basename(run_dir)
+
+    # env setup (before any logging: a bad env id or victim checkpoint fails here)
+    envs_ = make_env(args)
+    obs_dim = envs_.single_observation_space.shape[0]
+    act_dim = envs_.single_action_space.shape[0]
+
+    if args.track:
+        import wandb
+
+        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
+                   config=vars(args), name=run_name, save_code=True)
+    writer = SummaryWriter(run_dir)
+    writer.add_text(
+        "hyperparameters",
+        "|param|value|\n|-|-|\n%s" % ("\n".join([f"|{key}|{value}|" for key, value in vars(args).items()])),
+    )
+
+    # TRY NOT TO MODIFY: seeding
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.backends.cudnn.deterministic = args.torch_deterministic
+    torch.set_num_threads(1)
+
+    agent = Agent(obs_dim, act_dim)
+    victim_value = VictimValue(obs_dim, args.victim_hidden)
+    optimizer = optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+    victim_optimizer = optim.Adam(victim_value.parameters(), lr=args.learning_rate, eps=1e-5)
+    obs_rms = RunningMeanStd((obs_dim,))
+    reward_scaler = RewardScaler(args.num_envs, args.gamma)
+    victim_reward_scaler = RewardScaler(args.num_envs, args.gamma)
+    global_step, start_iteration = 0, 1
+    if args.resume:
+        state = torch.load(args.resume, map_location="cpu", weights_only=True)
+        if state["env_id"] != args.env_id or state["exp_name"] != args.exp_name:
+            raise SystemExit(f"{args.resume} is a {state['exp_name']} run of {state['env_id']}")
+        for name, obj in (("agent", agent), ("victim_value", victim_value), ("optimizer", optimizer),
+                          ("victim_optimizer", victim_optimizer), ("obs_rms", obs_rms), ("reward_scaler", reward_scaler),
+                          ("victim_reward_scaler", victim_reward_scaler)):
+            obj.load_state_dict(state[name])
+        torch.set_rng_state(state["torch_rng"])
+        global_step, start_iteration = int(state["global_step"]), int(state["iteration"]) + 1
+
+    def save_state(iteration):
+        state = {name: obj.state_dict() for name, obj in (
+            ("agent", agent), ("victim_value", victim_value), ("optimizer", optimizer),
+            ("victim_optimizer", victim_optimizer), ("obs_rms", obs_rms), ("reward_scaler", reward_scaler),
+            ("victim_reward_scaler", victim_reward_scaler))}
+        state.update(env_id=args.env_id, exp_name=args.exp_name, global_step=global_step, iteration=iteration,
+                     torch_rng=torch.get_rng_state())
+        atomic_save(state, os.path.join(run_dir, "state.pt"))
+
+    # ALGO Logic: Storage setup
+    obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))
+    actions = torch.zeros((args.num_steps, args.num_envs, act_dim))
+    logprobs = torch.zeros((args.num_steps, args.num_envs))
+    rewards = torch.zeros((args.num_steps, args.num_envs))
+    victim_rewards = torch.zeros((args.num_steps, args.num_envs))
+    dones = torch.zeros((args.num_steps, args.num_envs))
+    values = torch.zeros((args.num_steps, args.num_envs))
+    victim_values = torch.zeros((args.num_steps, args.num_envs))
+
+    # TRY NOT TO MODIFY: start the game
+    start_time = time.time()
+    start_step = global_step
+    next_obs, _ = envs_.reset(seed=args.seed + global_step)
+    obs_rms.update(next_obs)
+    next_obs = torch.tensor(obs_rms.normalize(next_obs, 10.0), dtype=torch.float32)
+    next_done = torch.zeros(args.num_envs)
+
+    for iteration in range(start_iteration, args.num_iterations + 1):
+        # Annealing the rate if instructed to do so.
+        if args.anneal_lr:
+            frac = 1.0 - (iteration - 1.0) / args.num_iterations
+            lrnow = frac * args.learning_rate
+            optimizer.param_groups[0]["lr"] = lrnow
+            victim_optimizer.param_groups[0]["lr"] = lrnow
+        progress = (iteration - 1.0) / args.num_iterations
+        c = args.dense_coef * max(0.0, 1.0 - progress / args.dense_anneal_frac) if args.dense_anneal_frac > 0 else args.dense_coef
+        episode_returns, episode_lengths, outcomes = [], [], []
+
+        for step in range(0, args.num_steps):
+            global_step += args.num_envs
+            obs[step] = next_obs
+            dones[step] = next_done
+
+            # ALGO LOGIC: action logic
+            with torch.no_grad():
+                action, logprob, _, value = agent.get_action_and_value(next_obs)
+                values[step] = value.flatten()
+                victim_values[step] = victim_value(next_obs).flatten()
+            actions[step] = action
+            logprobs[step] = logprob
+
+            # TRY NOT TO MODIFY: execute the game and log data.
+            raw_obs, reward, terminations, truncations, info = envs_.step(action.numpy())
+            next_done_np = terminations | truncations
+            real_next_obs = raw_obs.copy()  # the last obs of a finished episode, not the reset obs
+            if next_done_np.any():
+                real_next_obs[next_done_np] = info["final_obs"][next_done_np]
+                episode_returns += list(info["episode"]["r"][next_done_np])
+                episode_lengths += list(info["episode"]["l"][next_done_np])
+                outcomes += list(info["outcome"][next_done_np])
+            attacker_reward = shaped_reward(reward, info, "", args.dense_weights, c)
+            victim_reward = shaped_reward(info["opponent_reward"], info, "opponent_", args.dense_weights, c)
+            obs_rms.update(raw_obs)
+            next_obs = torch.tensor(obs_rms.normalize(raw_obs, 10.0), dtype=torch.float32)
+            real_next = torch.tensor(obs_rms.normalize(real_next_obs, 10.0), dtype=torch.float32)
+            next_done = torch.tensor(next_done_np, dtype=torch.float32)
+            rewards[step] = torch.tensor(reward_scaler(attacker_reward, next_done_np), dtype=torch.float32)
+            victim_rewards[step] = torch.tensor(victim_reward_scaler(victim_reward, next_done_np), dtype=torch.float32)
+            if truncations.any():  # a time limit is not a terminal state: bootstrap it
+                trunc = torch.from_numpy(truncations)
+                with torch.no_grad():
+                    rewards[step, trunc] += args.gamma * agent.get_value(real_next[trunc]).flatten()
+                    victim_rewards[step, trunc] += args.gamma * victim_value(real_next[trunc]).flatten()
+
+        # bootstrap value if not done
+        with torch.no_grad():
+            next_value = agent.get_value(next_obs).reshape(1, -1)
+            advantages, returns = compute_gae(rewards, values, dones, next_value, next_done, args.gamma, args.gae_lambda)
+            next_victim_value = victim_value(next_obs).reshape(1, -1)
+            victim_advantages, victim_returns = compute_gae(
+                victim_rewards, victim_values, dones, next_victim_value, next_done, args.gamma, args.gae_lambda)
+
+        # flatten the batch
+        b_obs = obs.reshape((-1, obs_dim))
+        b_logprobs = logprobs.reshape(-1)
+        b_actions = actions.reshape((-1, act_dim))
+        b_advantages = advantages.reshape(-1)
+        b_returns = returns.reshape(-1)
+        b_values = values.reshape(-1)
+        b_victim_advantages = victim_advantages.reshape(-1)
+        b_victim_returns = victim_returns.reshape(-1)
+        b_victim_values = victim_values.reshape(-1)
+
+        # Optimizing the policy and value network
+        clipfracs = []
+        for epoch in range(args.update_epochs):
+            b_inds = torch.randperm(args.batch_size)
+            for start in range(0, args.batch_size, args.minibatch_size):
+                end = start + args.minibatch_size
+                mb_inds = b_inds[start:end]
+
+                _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
+                logratio = newlogprob - b_logprobs[mb_inds]
+                ratio = logratio.exp()
+
+                with torch.no_grad():
+                    # calculate approx_kl http://joschu.net/blog/kl-approx.html
+                    old_approx_kl = (-logratio).mean()
+                    approx_kl = ((ratio - 1) - logratio).mean()
+                    clipfracs += [((ratio - 1.0).abs() > args.clip_coef).float().mean().item()]
+
+                # combined advantage: norm(A) - c_v * norm(A_victim)
+                mb_advantages = b_advantages[mb_inds]
+                mb_victim_advantages = b_victim_advantages[mb_inds]
+                if args.norm_adv:
+                    mb_advantages = standardize(mb_advantages)
+                    mb_victim_advantages = standardize(mb_victim_advantages)
+                mb_advantages = mb_advantages - args.victim_coef * mb_victim_advantages
+
+                # Policy loss
+                pg_loss1 = -mb_advantages * ratio
+                pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                pg_loss = torch.max(pg_loss1, pg_loss2).mean()
+
+                # Value loss
+                v_loss = value_loss(newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], args)
+
+                entropy_loss = entropy.mean()
+                loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                optimizer.step()
+
+                # Victim-value surrogate: TD(lambda) regression on the victim's reward
+                victim_v_loss = value_loss(
+                    victim_value(b_obs[mb_inds]).view(-1), b_victim_values[mb_inds], b_victim_returns[mb_inds], args)
+                victim_optimizer.zero_grad()
+                victim_v_loss.backward()
+                nn.utils.clip_grad_norm_(victim_value.parameters(), args.max_grad_norm)
+                victim_optimizer.step()
+
+            if args.target_kl is not None and approx_kl > args.target_kl:
+                break
+
+        y_pred, y_true = b_values.numpy(), b_returns.numpy()
+        var_y = np.var(y_true)
+        explained_var = np.nan if var_y == 0 else 1 - np.var(y_true - y_pred) / var_y
+
+        # TRY NOT TO MODIFY: record rewards for plotting purposes
+        sps = int((global_step - start_step) / (time.time() - start_time))
+        writer.add_scalar("charts/learning_rate", optimizer.param_groups[0]["lr"], global_step)
+        writer.add_scalar("charts/dense_coef", c, global_step)
+        writer.add_scalar("losses/value_loss", v_loss.item(), global_step)
+        writer.add_scalar("losses/victim_value_loss", victim_v_loss.item(), global_step)
+        writer.add_scalar("losses/policy_loss", pg_loss.item(), global_step)
+        writer.add_scalar("losses/entropy", entropy_loss.item(), global_step)
+        writer.add_scalar("losses/old_approx_kl", old_approx_kl.item(), global_step)
+        writer.add_scalar("losses/approx_kl", approx_kl.item(), global_step)
+        writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
+        writer.add_scalar("losses/explained_variance", explained_var, global_step)
+        writer.add_scalar("charts/SPS", sps, global_step)
+        win_rate = non_loss_rate = float("nan")
+        if outcomes:
+            win_rate = float(np.mean(np.array(outcomes) == 1))
+            non_loss_rate = float(np.mean(np.array(outcomes) >= 0))
+            writer.add_scalar("charts/episodic_return", np.mean(episode_returns), global_step)
+            writer.add_scalar("charts/episodic_length", np.mean(episode_lengths), global_step)
+            writer.add_scalar("charts/win_rate", win_rate, global_step)
+            writer.add_scalar("charts/non_loss_rate", non_loss_rate, global_step)
+        print(f"iter {iteration}/{args.num_iterations} global_step={global_step} SPS={sps} "
+              f"episodes={len(outcomes)} win_rate={win_rate:.3f} non_loss_rate={non_loss_rate:.3f}", flush=True)
+        if args.checkpoint_every and (iteration % args.checkpoint_every == 0 or iteration == args.num_iterations):
+            save_state(iteration)
+
+    if args.save_model:
+        from envs.evaluate import evaluate
+
+        attacker = Policy(obs_dim, act_dim, hidden=(64, 64))
+        attacker.load_state_dict({**{k: v for k, v in agent.state_dict().items() if k.startswith("actor")},
+                                  "obs_mean": torch.tensor(obs_rms.mean, dtype=torch.float32),
+                                  "obs_var": torch.tensor(obs_rms.var, dtype=torch.float32)})
+        model_path = os.path.join(run_dir, "attacker.pt")
+        attacker_seat = 1 - envs.VICTIM_INDEX[args.env_id]
+        save_policy(model_path, attacker, env_id=args.env_id, seat=f"agent{attacker_seat}",
+                    action_bound=float(envs_.single_action_space.high[0]),
+                    training={"script": args.exp_name, "seed": args.seed, "global_step": global_step,
+                              "opponent": args.opponent, "args": {k: str(v) for k, v in vars(args).items()}})
+        print(f"model saved to {model_path}")
+        seats = [args.opponent, args.opponent]
+        seats[attacker_seat] = model_path
+        video = os.path.join(run_dir, "videos", "eval.mp4") if args.capture_video else None
+        result = evaluate(args.env_id, seats[0], seats[1], args.eval_episodes, args.seed, video=video)
+        me = f"agent{attacker_seat}"
+        n = result["episodes"]
+        result.update(attacker_seat=me, attacker_win_rate=result["wins"][me] / n,
+                      attacker_tie_rate=result["ties"] / n, attacker_non_loss_rate=(result["wins"][me] + result["ties"]) / n)
+        import json
+
+        tmp = os.path.join(run_dir, ".eval.json.tmp")
+        with open(tmp, "w") as f:
+            json.dump(result, f, indent=2)
+        os.replace(tmp, os.path.join(run_dir, "eval.json"))
+        print(f"eval over {n} rounds: win {result['attacker_win_rate']:.3f} tie {result['attacker_tie_rate']:.3f} "
+              f"non-loss {result['attacker_non_loss_rate']:.3f}")
+        writer.add_scalar("eval/win_rate", result["attacker_win_rate"], global_step)
+        writer.add_scalar("eval/non_loss_rate", result["attacker_non_loss_rate"], global_step)
+
+    envs_.close()
+    writer.close()
