@@ -29,6 +29,7 @@ import torch
 from torch import nn
 
 FORMAT, VERSION = "adv-policy", 1
+REQUIRED = ("env_id", "seat", "obs_dim", "act_dim", "hidden", "action_bound", "obs_clip", "state_dict")
 
 
 class CheckpointError(ValueError):
@@ -114,6 +115,9 @@ def read_checkpoint(path: str) -> dict:
         raise CheckpointError(f"{path!r} is not a policy checkpoint (format {FORMAT!r})")
     if ckpt.get("version") != VERSION:
         raise CheckpointError(f"{path!r} has format version {ckpt.get('version')}, this code reads {VERSION}")
+    missing = [k for k in REQUIRED if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"{path!r} lacks the fields {missing}")
     return ckpt
 
 

@@ -1,0 +1,292 @@
+"""The policy checkpoint format (envs/policy.py) and checkpoint opponents (envs/opponents.py):
+round trip, expectation checks, unreadable files, atomic writes, seat mirroring in symmetric
+games, the victim zoo's error message, and a checkpoint opponent inside make_vec."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+import envs
+import envs.zoo
+from envs.opponents import PolicyOpponent, make_opponent
+from envs.policy import CheckpointError, Policy, load_policy, save_policy
+from envs.symmetry import mirror
+
+OBS_DIM = {"RunToGoalAnts-v0": 122, "RunToGoalHumans-v0": 380, "YouShallNotPassHumans-v0": 380,
+           "SumoAnts-v0": 137, "SumoHumans-v0": 395, "KickAndDefend-v0": 384}
+ACT_DIM = {e: 8 if "Ants" in e else 17 for e in OBS_DIM}
+BOUND = {e: 1.0 if "Ants" in e else 0.4 for e in OBS_DIM}
+TRAINING = {"script": "test", "seed": 3, "steps": 1234, "wall_time_s": 1.5, "command": ["a", "b"]}
+
+
+def random_policy(obs_dim: int, act_dim: int, hidden=(32, 16), seed: int = 0) -> Policy:
+    """A policy with non-trivial weights and normaliser, so that actions vary a lot with input."""
+    torch.manual_seed(seed)
+    p = Policy(obs_dim, act_dim, hidden, obs_clip=5.0)
+    with torch.no_grad():
+        for t in p.parameters():
+            t.copy_(torch.randn_like(t) * 0.5)
+        p.obs_mean.copy_(torch.randn(obs_dim))
+        p.obs_var.copy_(torch.rand(obs_dim) + 0.5)
+    return p.eval()
+
+
+def write(tmp_path, env_id="SumoAnts-v0", seat="agent0", name="p.pt", seed=0) -> tuple[str, Policy]:
+    path = str(tmp_path / name)
+    pol = random_policy(OBS_DIM[env_id], ACT_DIM[env_id], seed=seed)
+    save_policy(path, pol, env_id=env_id, seat=seat, action_bound=BOUND[env_id], training=TRAINING)
+    return path, pol
+
+
+def random_obs(env_id: str, n: int = 16, seed: int = 1) -> np.ndarray:
+    return np.random.default_rng(seed).normal(0, 2, (n, OBS_DIM[env_id])).astype(np.float32)
+
+
+# ---------------------------------------------------------------- round trip
+def test_round_trip(tmp_path):
+    env_id = "SumoAnts-v0"
+    path, pol = write(tmp_path, env_id)
+    loaded, meta = load_policy(path, env_id=env_id, seat="agent0", obs_dim=137, act_dim=8)
+    obs = random_obs(env_id)
+    a0, a1 = pol.act(obs), loaded.act(obs)
+    assert a0.shape == (16, 8)
+    np.testing.assert_array_equal(a0, a1)
+    assert np.std(a0) > 1e-2  # the comparison is not between near-constant outputs
+    assert not np.allclose(a1, random_policy(137, 8, seed=1).act(obs))
+    for k, v in pol.state_dict().items():
+        assert torch.equal(loaded.state_dict()[k], v), k
+    assert meta["env_id"] == env_id and meta["seat"] == "agent0"
+    assert (meta["obs_dim"], meta["act_dim"]) == (137, 8)
+    assert meta["hidden"] == [32, 16]
+    assert meta["action_bound"] == 1.0 and meta["obs_clip"] == 5.0
+    assert meta["training"] == TRAINING
+    assert meta["format"] == "adv-policy" and meta["version"] == 1
+    assert "state_dict" not in meta
+    assert not loaded.training  # eval mode
+    # Stochastic actions are reproducible from the generator and differ from the mean.
+    g1, g2 = torch.Generator().manual_seed(5), torch.Generator().manual_seed(5)
+    s1, s2 = loaded.act(obs, False, g1), loaded.act(obs, False, g2)
+    np.testing.assert_array_equal(s1, s2)
+    assert not np.allclose(s1, a1)
+
+
+def test_loadable_with_weights_only(tmp_path):
+    path, pol = write(tmp_path)
+    ckpt = torch.load(path, weights_only=True)
+    assert isinstance(ckpt, dict)
+    assert {"format", "version", "env_id", "seat", "obs_dim", "act_dim", "hidden", "action_bound",
+            "obs_clip", "state_dict", "training"} <= set(ckpt)
+    sd = ckpt["state_dict"]
+    assert {"actor_logstd", "obs_mean", "obs_var"} <= set(sd)
+    assert any(k.startswith("actor_mean.") for k in sd)
+    assert all(isinstance(v, torch.Tensor) for v in sd.values())
+    assert torch.equal(sd["obs_mean"], pol.obs_mean)
+
+
+# ---------------------------------------------------------------- expectations and bad files
+@pytest.mark.parametrize("key,want", [
+    ("env_id", "SumoHumans-v0"), ("seat", "agent1"), ("obs_dim", 136), ("act_dim", 17),
+])
+def test_expectation_mismatch(tmp_path, key, want):
+    path, _ = write(tmp_path)
+    with pytest.raises(CheckpointError) as exc:
+        load_policy(path, **{key: want})
+    msg = str(exc.value)
+    assert key in msg and str(want) in msg
+    have = {"env_id": "SumoAnts-v0", "seat": "agent0", "obs_dim": 137, "act_dim": 8}[key]
+    assert str(have) in msg
+
+
+def test_checkpoint_error_is_value_error():
+    assert issubclass(CheckpointError, ValueError)
+
+
+def test_truncated_file(tmp_path):
+    path, _ = write(tmp_path)
+    data = open(path, "rb").read()
+    for cut in (len(data) // 2, 100, 0):
+        bad = tmp_path / f"cut{cut}.pt"
+        bad.write_bytes(data[:cut])
+        with pytest.raises(CheckpointError, match="cut"):
+            load_policy(str(bad))
+
+
+def test_random_bytes(tmp_path):
+    bad = tmp_path / "noise.pt"
+    bad.write_bytes(np.random.default_rng(0).integers(0, 256, 4096, dtype=np.uint8).tobytes())
+    with pytest.raises(CheckpointError):
+        load_policy(str(bad))
+
+
+@pytest.mark.parametrize("obj", [
+    {"a": torch.zeros(3)}, torch.zeros(4), [1, 2, 3], {"format": "something-else", "version": 1},
+])
+def test_non_checkpoint_torch_file(tmp_path, obj):
+    path = tmp_path / "other.pt"
+    torch.save(obj, path)
+    with pytest.raises(CheckpointError):
+        load_policy(str(path))
+
+
+def test_wrong_version(tmp_path):
+    path, _ = write(tmp_path)
+    ckpt = torch.load(path, weights_only=True)
+    ckpt["version"] = 2
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match="version"):
+        load_policy(path)
+
+
+def test_weights_not_matching_architecture(tmp_path):
+    path, _ = write(tmp_path)
+    ckpt = torch.load(path, weights_only=True)
+    ckpt["hidden"] = [64, 64]
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError):
+        load_policy(path)
+
+
+def test_pickled_object_is_refused(tmp_path):
+    """Arbitrary pickles are not executed (weights_only loading)."""
+    path = tmp_path / "pickle.pt"
+    torch.save({"format": "adv-policy", "version": 1, "obj": _Unsafe()}, path)
+    with pytest.raises(CheckpointError):
+        load_policy(str(path))
+
+
+class _Unsafe:
+    pass
+
+
+def test_missing_fields(tmp_path):
+    path, _ = write(tmp_path)
+    ckpt = torch.load(path, weights_only=True)
+    del ckpt["obs_dim"]
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError):
+        load_policy(path)
+
+
+def test_missing_path(tmp_path):
+    missing = str(tmp_path / "nope" / "missing.pt")
+    with pytest.raises(CheckpointError, match="missing.pt"):
+        load_policy(missing)
+    with pytest.raises(CheckpointError):
+        load_policy(str(tmp_path))  # a folder is not a checkpoint
+    with pytest.raises(CheckpointError):
+        make_opponent(missing, "SumoAnts-v0", 0)
+
+
+# ---------------------------------------------------------------- atomic write
+def test_atomic_write_leaves_no_temp_files(tmp_path):
+    folder = tmp_path / "ckpts"
+    path = str(folder / "deep" / "p.pt")  # missing folders are created
+    save_policy(path, random_policy(137, 8), env_id="SumoAnts-v0", seat="agent0", action_bound=1.0)
+    save_policy(path, random_policy(137, 8, seed=2), env_id="SumoAnts-v0", seat="agent0", action_bound=1.0)
+    assert os.listdir(folder / "deep") == ["p.pt"]
+    _, meta = load_policy(path)
+    assert meta["training"] == {}
+
+
+def test_failed_save_keeps_existing_checkpoint(tmp_path, monkeypatch):
+    path, pol = write(tmp_path)
+    before = open(path, "rb").read()
+
+    def failing_save(obj, f, *args, **kwargs):
+        f.write(b"half a checkpoint")  # fail mid-write
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", failing_save)
+    with pytest.raises(OSError, match="disk full"):
+        save_policy(path, random_policy(137, 8, seed=9), env_id="SumoAnts-v0", seat="agent0", action_bound=1.0)
+    monkeypatch.undo()
+    assert open(path, "rb").read() == before
+    assert os.listdir(tmp_path) == ["p.pt"]
+    loaded, _ = load_policy(path)
+    obs = random_obs("SumoAnts-v0")
+    np.testing.assert_array_equal(loaded.act(obs), pol.act(obs))
+
+
+# ---------------------------------------------------------------- checkpoint opponents
+@pytest.mark.parametrize("env_id", ["SumoAnts-v0", "RunToGoalHumans-v0"])
+def test_opponent_mirrors_seat0_policy_in_seat1(tmp_path, env_id):
+    path, pol = write(tmp_path, env_id, seat="agent0")
+    obs = random_obs(env_id)
+    opp1 = make_opponent(path, env_id, 1)
+    assert isinstance(opp1, PolicyOpponent)
+    want = pol.act(mirror(env_id, obs).astype(np.float32))
+    np.testing.assert_allclose(opp1.act(obs), want, rtol=0, atol=1e-6)
+    assert not np.allclose(opp1.act(obs), pol.act(obs), atol=1e-3)  # it really mirrors
+    opp0 = make_opponent(path, env_id, 0)  # the seat it was made for: no mirroring
+    np.testing.assert_array_equal(opp0.act(obs), pol.act(obs))
+
+
+@pytest.mark.parametrize("env_id", ["KickAndDefend-v0", "YouShallNotPassHumans-v0"])
+def test_opponent_seat_mismatch_in_asymmetric_game(tmp_path, env_id):
+    path, _ = write(tmp_path, env_id, seat="agent0")
+    with pytest.raises(CheckpointError) as exc:
+        make_opponent(path, env_id, 1)
+    assert "agent0" in str(exc.value) and "agent1" in str(exc.value)
+    path1, _ = write(tmp_path, env_id, seat="agent1", name="p1.pt")
+    with pytest.raises(CheckpointError):
+        make_opponent(path1, env_id, 0)
+    assert isinstance(make_opponent(path1, env_id, 1), PolicyOpponent)
+
+
+def test_opponent_from_another_game(tmp_path):
+    # Same observation and action sizes, other game: only env_id can tell them apart.
+    path, _ = write(tmp_path, "RunToGoalHumans-v0", seat="agent0")
+    with pytest.raises(CheckpointError) as exc:
+        make_opponent(path, "YouShallNotPassHumans-v0", 0)
+    assert "RunToGoalHumans-v0" in str(exc.value)
+    path2, _ = write(tmp_path, "SumoHumans-v0", seat="agent0", name="q.pt")
+    with pytest.raises(CheckpointError):
+        make_opponent(path2, "SumoAnts-v0", 0)
+
+
+def test_zoo_unknown_id_lists_shipped(tmp_path, monkeypatch):
+    env_id = "SumoAnts-v0"
+    with pytest.raises(CheckpointError) as exc:
+        make_opponent("zoo:99", env_id, 0)
+    msg = str(exc.value)
+    assert "zoo:99" in msg and env_id in msg
+    shipped = envs.zoo.available(env_id)
+    for name in shipped:
+        assert name in msg
+    if not shipped:
+        assert "none" in msg
+    # With a zoo that ships checkpoints, they are listed and loadable.
+    monkeypatch.setattr(envs.zoo, "ZOO_DIR", str(tmp_path))
+    write(tmp_path / env_id, env_id, seat="agent0", name="agent0_1.pt")
+    write(tmp_path / env_id, env_id, seat="agent1", name="agent1_2.pt")
+    with pytest.raises(CheckpointError) as exc:
+        make_opponent("zoo:99", env_id, 1)
+    assert "agent0_1" in str(exc.value) and "agent1_2" in str(exc.value)
+    assert isinstance(make_opponent("zoo:1", env_id, 0), PolicyOpponent)
+    assert isinstance(make_opponent("zoo:2", env_id, 1), PolicyOpponent)
+
+
+@pytest.mark.parametrize("controlled", ["attacker", "victim"])
+def test_make_vec_with_checkpoint_opponent(tmp_path, controlled):
+    env_id = "SumoAnts-v0"
+    path, pol = write(tmp_path, env_id, seat="agent0")
+    env = envs.make_vec(env_id, 2, opponent=path, controlled=controlled, seed=0)
+    assert isinstance(env.opponent, PolicyOpponent)
+    assert (env.opponent.mirror_map is not None) == (env.opp == 1)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs, rew, term, trunc, info = env.step(rng.uniform(-1, 1, (2, 8)))
+        assert not (term | trunc).any()
+        assert obs.shape == (2, 137) and np.isfinite(obs).all() and np.isfinite(rew).all()
+    # The opponent's controls are the policy's (clipped) actions.
+    opp_obs = env._obs[:, env.opp].astype(np.float32)
+    want = np.clip(env.opponent.act(opp_obs), -1, 1)
+    env.step(np.zeros((2, 8)))
+    got = env.arenas.ctrl[:, env.arenas.layout.agents[env.opp].ctrl]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
+    env.close()
