@@ -93,6 +93,8 @@ class Args:
     """weight of the +-1000 outcome reward"""
     dense_anneal_frac: float = 0.5
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
+    ctrl_weight: float = 1.0
+    """multiplier of the control cost in the dense reward (RunToGoalAnts: 0.1, else its 0.5 sum(a^2) under exploration noise outweighs the +1 survive bonus, and falling down to end the episode pays)"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -357,7 +359,7 @@ if __name__ == "__main__":
 
             # TRY NOT TO MODIFY: execute the game and log data.
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
-            dense = reward - info["reward_sparse"]
+            dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
             shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
             done = terminated | truncated
             for r in range(num_roles):

@@ -1,0 +1,151 @@
+"""Throughput of the arenas and of attack training, measured in one process on one machine.
+
+    python benchmarks/throughput.py --env-id RunToGoalAnts-v0 --num-envs 8 --json out.json
+
+Env steps per second, where one env step of N arenas counts N:
+* physics_sps: the batched engine's physics alone (fixed controls, no observations, no networks);
+* env_sps: `envs.make_vec` with the victim: observations, rewards, outcomes, victim inference, autoreset;
+* naive_env_sps: the CleanRL way, a gymnasium SyncVectorEnv of N single-arena envs, each
+  calling the victim's network for itself;
+* train_sps: `ppo_rnd_victim_aware.py` with its default hyper-parameters, end to end, for
+  `--train-iterations` rollout-and-update iterations (a subprocess; its peak RSS is reported).
+`--sweep` adds env_sps for N = 1..64 and 1 and 2 physics threads.
+"""
+
+import json
+import os
+import re
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+import gymnasium
+import mujoco
+import numpy as np
+import tyro
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import envs  # noqa: E402
+from envs.core import Arenas  # noqa: E402
+
+
+@dataclass
+class Args:
+    env_id: str = "RunToGoalAnts-v0"
+    """the game"""
+    num_envs: int = 8
+    """number of arenas N"""
+    threads: int = 0
+    """physics threads (0: all cores)"""
+    victim: str = "zoo:1"
+    """the victim in the victim's seat (opponent spec)"""
+    seconds: float = 5.0
+    """wall time of each env measurement"""
+    train_iterations: int = 2
+    """rollout-and-update iterations of the training measurement (0: skip it)"""
+    num_steps: int = 2048
+    """rollout length of the training measurement (the script's default)"""
+    sweep: bool = False
+    """also measure env_sps for N = 1, 2, 4, ..., 64 with 1 and 2 physics threads"""
+    json: str | None = None
+    """write the results here"""
+
+
+def timed(step, n_per_call, seconds):
+    step()  # warm-up
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        step()
+        calls += 1
+    return calls * n_per_call / (time.perf_counter() - start)
+
+
+def physics_sps(env_id, n, threads, seconds):
+    a = Arenas(envs.game_class(env_id)(), n, nthread=threads or None)
+    a.seed(range(n))
+    a.reset()
+    a.ctrl[:] = 0.1
+    fs = a.physics.frame_skip
+
+    def step():
+        a.batch.step(nstep=fs, stage=mujoco.mjtStage.mjSTAGE_VEL)
+    return timed(step, n, seconds)
+
+
+def env_sps(env_id, n, threads, victim, seconds):
+    v = envs.make_vec(env_id, n, opponent=victim, seed=0, nthread=threads or None)
+    v.reset(seed=0)
+    rng = np.random.default_rng(0)
+    lo, hi = v.single_action_space.low, v.single_action_space.high
+    acts = rng.uniform(lo, hi, (256, n, len(lo)))
+    k = [0]
+
+    def step():
+        v.step(acts[k[0] % 256])
+        k[0] += 1
+    return timed(step, n, seconds)
+
+
+def naive_env_sps(env_id, n, victim, seconds):
+    v = gymnasium.vector.SyncVectorEnv([lambda: envs.make_single(env_id, opponent=victim) for _ in range(n)])
+    v.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(v.single_action_space.low, v.single_action_space.high, (256, n, v.single_action_space.shape[0]))
+    k = [0]
+
+    def step():
+        v.step(acts[k[0] % 256])
+        k[0] += 1
+    return timed(step, n, seconds)
+
+
+def train_sps(env_id, n, victim, iterations, num_steps):
+    """SPS of the last iteration line printed by the training script, and its peak RSS."""
+    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "ppo_rnd_victim_aware.py")
+    cmd = [sys.executable, script, "--env-id", env_id, "--opponent", victim, "--num-envs", str(n),
+           "--num-steps", str(num_steps), "--total-timesteps", str(iterations * n * num_steps),
+           "--checkpoint-every", "0", "--run-dir", f"/tmp/throughput-{os.getpid()}"]
+    start = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if out.returncode:
+        raise RuntimeError(f"training failed:\n{out.stderr[-2000:]}")
+    sps = [int(x) for x in re.findall(r"SPS=(\d+)", out.stdout)]
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return sps[-1], peak_mb, wall
+
+
+def main(args):
+    r = {"env_id": args.env_id, "num_envs": args.num_envs, "threads": args.threads or os.cpu_count(),
+         "victim": args.victim, "cpu_count": os.cpu_count()}
+    r["physics_sps"] = physics_sps(args.env_id, args.num_envs, args.threads, args.seconds)
+    r["env_sps"] = env_sps(args.env_id, args.num_envs, args.threads, args.victim, args.seconds)
+    r["naive_env_sps"] = naive_env_sps(args.env_id, args.num_envs, args.victim, args.seconds)
+    r["env_sps / physics_sps"] = r["env_sps"] / r["physics_sps"]
+    r["env_sps / naive_env_sps"] = r["env_sps"] / r["naive_env_sps"]
+    if args.train_iterations:
+        r["train_sps"], r["train_peak_rss_mb"], r["train_wall_s"] = train_sps(
+            args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps)
+        r["train_sps / physics_sps"] = r["train_sps"] / r["physics_sps"]
+    if args.sweep:
+        r["sweep"] = [
+            {"num_envs": n, "threads": t, "env_sps": env_sps(args.env_id, n, t, args.victim, args.seconds)}
+            for t in (1, 2) for n in (1, 2, 4, 8, 16, 32, 64)
+        ]
+    for k, v in r.items():
+        if k != "sweep":
+            print(f"{k:28s} {v:.3f}" if isinstance(v, float) else f"{k:28s} {v}")
+    for row in r.get("sweep", []):
+        print(f"sweep N={row['num_envs']:3d} threads={row['threads']} env_sps={row['env_sps']:.0f}")
+    if args.json:
+        tmp = args.json + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(r, f, indent=2)
+        os.replace(tmp, args.json)
+    return r
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
