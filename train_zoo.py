@@ -95,6 +95,10 @@ class Args:
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
     ctrl_weight: float = 1.0
     """multiplier of the control cost in the dense reward (RunToGoalAnts: 0.1, else its 0.5 sum(a^2) under exploration noise outweighs the +1 survive bonus, and falling down to end the episode pays)"""
+    survive_weight: float = 1.0
+    """multiplier of the survive bonus in the dense reward (SumoAnts: 0.2, else standing still until the timeout pays more than winning)"""
+    push_weight: float = 0.0
+    """Sumo only: weight of the opponent's distance from the ring centre in the dense reward (teaches pushing)"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -360,6 +364,9 @@ if __name__ == "__main__":
             # TRY NOT TO MODIFY: execute the game and log data.
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
             dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
+            dense = dense - (1 - args.survive_weight) * info["reward_survive"]
+            if args.push_weight:
+                dense = dense - args.push_weight * info["reward_center"][:, ::-1]  # the other agent's distance
             shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
             done = terminated | truncated
             for r in range(num_roles):
