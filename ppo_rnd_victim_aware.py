@@ -277,7 +277,9 @@ def rnd_input(x, victim_value):
 
 if __name__ == "__main__":
     args = tyro.cli(Args)
-    shaping = SHAPING[envs.game_class(args.env_id).env_id]
+    if args.env_id not in SHAPING:
+        raise SystemExit(f"error: unknown env id {args.env_id!r}; valid ids: {', '.join(envs.ENV_IDS)}")
+    shaping = SHAPING[args.env_id]
     args.dense_coef = shaping["dense_coef"] if args.dense_coef is None else args.dense_coef
     args.dense_anneal_frac = shaping["dense_anneal_frac"] if args.dense_anneal_frac is None else args.dense_anneal_frac
     args.dense_weights = shaping["dense_weights"] if args.dense_weights is None else args.dense_weights
@@ -291,8 +293,11 @@ if __name__ == "__main__":
     run_dir = os.path.dirname(os.path.abspath(args.resume)) if args.resume else (args.run_dir or f"runs/{run_name}")
     run_name = os.path.basename(run_dir)
 
-    # env setup (before any logging: a bad env id or victim checkpoint fails here)
-    envs_ = make_env(args)
+    # env setup (before any logging: a missing or mismatched victim checkpoint fails here)
+    try:
+        envs_ = make_env(args)
+    except ValueError as e:  # includes envs.policy.CheckpointError
+        raise SystemExit(f"error: {e}")
     obs_dim = envs_.single_observation_space.shape[0]
     act_dim = envs_.single_action_space.shape[0]
 
