@@ -47,6 +47,8 @@ class Args:
     """path to a `state.pt` of an interrupted run: continue it from its saved step"""
     save_every: int = 10
     """write `state.pt` and `policy*.pt` every this many iterations"""
+    stop_iteration: int = 0
+    """stop after this iteration (saving first; 0: run to the end): splits a run into phases that `--resume` continues"""
 
     # Algorithm specific arguments
     env_id: str = "RunToGoalAnts-v0"
@@ -93,6 +95,8 @@ class Args:
     """weight of the +-1000 outcome reward"""
     dense_anneal_frac: float = 0.5
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
+    dense_floor: float = 0.0
+    """c never falls below this (a floor keeps the dense terms guiding once the sparse reward dominates)"""
     ctrl_weight: float = 1.0
     """multiplier of the control cost in the dense reward (RunToGoalAnts: 0.1, else its 0.5 sum(a^2) under exploration noise outweighs the +1 survive bonus, and falling down to end the episode pays)"""
     survive_weight: float = 1.0
@@ -316,6 +320,7 @@ if __name__ == "__main__":
                 o.param_groups[0]["lr"] = frac * args.learning_rate
         progress = (iteration - 1.0) / args.num_iterations
         c = max(0.0, 1.0 - progress / args.dense_anneal_frac) if args.dense_anneal_frac > 0 else 0.0
+        c = max(c, args.dense_floor)
         if (iteration - 1) % args.snapshot_every == 0:
             for r in range(num_roles):
                 snapshot(r)
@@ -486,7 +491,9 @@ if __name__ == "__main__":
         kinds = " ".join(f"{k}:{np.mean(v):.2f}({len(v)})" for k, v in sorted(outcome_by_kind.items()))
         print(f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
               f"episodes {n_ep} win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} | {kinds}", flush=True)
-        if iteration % args.save_every == 0 or iteration == args.num_iterations:
+        if iteration % args.save_every == 0 or iteration in (args.num_iterations, args.stop_iteration):
             save_state(iteration)
+        if iteration == args.stop_iteration:
+            break
 
     writer.close()
