@@ -23,6 +23,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 import envs
 from envs.core import Arenas
+from envs.opponents import PolicyOpponent, make_opponent
 from envs.policy import Policy, atomic_save, mlp, save_policy
 from envs.symmetry import SYMMETRIC, mirror_map
 
@@ -212,7 +213,9 @@ if __name__ == "__main__":
     seat = np.array([0] * half + [1] * half)
     role = np.zeros(args.num_envs, dtype=int) if symmetric else seat.copy()
     opp_role = role if symmetric else 1 - role
-    groups = np.array_split(np.arange(args.num_envs), args.opponent_groups)
+    # opponent groups never straddle the two halves (seats, or roles in asymmetric games)
+    groups = [g for h in (np.arange(half), np.arange(half, args.num_envs))
+              for g in np.array_split(h, max(1, args.opponent_groups // 2)) if len(g)]
     perm, sign = mirror_map(args.env_id) if symmetric else (None, None)
 
     def seat_view(obs_all, ids, s):
@@ -310,8 +313,6 @@ if __name__ == "__main__":
     step_at_start = global_step
     obs_all = arenas.reset()
     next_done = [torch.zeros(n) for n in n_r]
-    from envs.opponents import PolicyOpponent, make_opponent
-
     for iteration in range(start_iteration, args.num_iterations + 1):
         # Annealing the rate if instructed to do so.
         frac = 1.0 - (iteration - 1.0) / args.num_iterations

@@ -632,3 +632,18 @@ def test_train_zoo_end_to_end_and_resume(tmp_path):
     assert (state2["global_step"], state2["iteration"]) == (8192, 8)
     _, meta2 = load_policy(str(run_dir / "policy.pt"), env_id="RunToGoalAnts-v0", seat="agent0")
     assert meta2["training"]["global_step"] == 8192
+
+
+def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path):
+    """KickAndDefend: one policy per role, each written for its own seat; --stop-iteration ends early."""
+    run_dir = tmp_path / "kd"
+    p = run_script("train_zoo", "--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "128",
+                   "--update-epochs", "1", "--total-timesteps", "2048", "--stop-iteration", "2",
+                   "--run-dir", str(run_dir))
+    assert p.returncode == 0, p.stderr[-3000:]
+    iters = re.findall(r"^iter (\d+)/(\d+) step (\d+)", p.stdout, re.M)
+    assert [tuple(map(int, t)) for t in iters] == [(1, 4, 512), (2, 4, 1024)]
+    for seat in (0, 1):
+        _, meta = load_policy(str(run_dir / f"policy_agent{seat}.pt"), env_id="KickAndDefend-v0", seat=f"agent{seat}")
+        assert meta["training"]["global_step"] == 1024
+    assert not (run_dir / "policy.pt").exists()
