@@ -104,6 +104,8 @@ class Args:
     """multiplier of the survive bonus in the dense reward (SumoAnts: 0.2, else standing still until the timeout pays more than winning)"""
     push_weight: float = 0.0
     """Sumo only: weight of the opponent's distance from the ring centre in the dense reward (teaches pushing)"""
+    approach_weight: float = 0.0
+    """weight of minus the distance between the two agents in the dense reward (Sumo: a win needs contact)"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -373,6 +375,9 @@ if __name__ == "__main__":
             dense = dense - (1 - args.survive_weight) * info["reward_survive"]
             if args.push_weight:
                 dense = dense - args.push_weight * info["reward_center"][:, ::-1]  # the other agent's distance
+            if args.approach_weight:
+                gap = np.linalg.norm(arenas.com[:, 0, :2] - arenas.com[:, 1, :2], axis=1)
+                dense = dense - args.approach_weight * gap[:, None]
             shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
             done = terminated | truncated
             for r in range(num_roles):
