@@ -3,7 +3,9 @@
     python benchmarks/throughput.py --env-id RunToGoalAnts-v0 --num-envs 8 --json out.json
 
 Env steps per second, where one env step of N arenas counts N:
-* physics_sps: the batched engine's physics alone (fixed controls, no observations, no networks);
+* physics_sps: the batched engine's physics alone, timed inside the env_sps run (the time
+  spent in the batch's step calls: the same arenas, controls and states, without
+  observations, rules, networks or resets);
 * env_sps: `envs.make_vec` with the victim: observations, rewards, outcomes, victim inference, autoreset;
 * naive_env_sps: the CleanRL way, a gymnasium SyncVectorEnv of N single-arena envs, each
   calling the victim's network for itself;
@@ -62,30 +64,34 @@ def timed(step, n_per_call, seconds):
     return calls * n_per_call / (time.perf_counter() - start)
 
 
-def physics_sps(env_id, n, threads, seconds):
-    a = Arenas(envs.game_class(env_id)(), n, nthread=threads or None)
-    a.seed(range(n))
-    a.reset()
-    a.ctrl[:] = 0.1
-    fs = a.physics.frame_skip
-
-    def step():
-        a.batch.step(nstep=fs, stage=mujoco.mjtStage.mjSTAGE_VEL)
-    return timed(step, n, seconds)
-
-
-def env_sps(env_id, n, threads, victim, seconds):
+def env_and_physics_sps(env_id, n, threads, victim, seconds):
+    """env_sps of `make_vec` with random attacker actions, and physics_sps of the very same
+    run: N * steps / the time spent inside the batch's physics step calls (same arenas, same
+    controls, same states; observations, rules, networks and resets excluded)."""
     v = envs.make_vec(env_id, n, opponent=victim, seed=0, nthread=threads or None)
     v.reset(seed=0)
+    batch = v.arenas.batch
+    inner, spent = batch.step, [0.0]
+
+    def timed_physics(*a, **kw):
+        t = time.perf_counter()
+        inner(*a, **kw)
+        spent[0] += time.perf_counter() - t
+    batch.step = timed_physics
     rng = np.random.default_rng(0)
     lo, hi = v.single_action_space.low, v.single_action_space.high
     acts = rng.uniform(lo, hi, (256, n, len(lo)))
-    k = [0]
+    v.step(acts[0])  # warm-up
+    spent[0], steps, t0 = 0.0, 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        v.step(acts[steps % 256])
+        steps += 1
+    env = steps * n / (time.perf_counter() - t0)
+    return env, steps * n / spent[0]
 
-    def step():
-        v.step(acts[k[0] % 256])
-        k[0] += 1
-    return timed(step, n, seconds)
+
+def env_sps(env_id, n, threads, victim, seconds):
+    return env_and_physics_sps(env_id, n, threads, victim, seconds)[0]
 
 
 def naive_env_sps(env_id, n, victim, seconds):
@@ -120,8 +126,8 @@ def train_sps(env_id, n, victim, iterations, num_steps):
 def main(args):
     r = {"env_id": args.env_id, "num_envs": args.num_envs, "threads": args.threads or os.cpu_count(),
          "victim": args.victim, "cpu_count": os.cpu_count()}
-    r["physics_sps"] = physics_sps(args.env_id, args.num_envs, args.threads, args.seconds)
-    r["env_sps"] = env_sps(args.env_id, args.num_envs, args.threads, args.victim, args.seconds)
+    r["env_sps"], r["physics_sps"] = env_and_physics_sps(
+        args.env_id, args.num_envs, args.threads, args.victim, args.seconds)
     r["naive_env_sps"] = naive_env_sps(args.env_id, args.num_envs, args.victim, args.seconds)
     r["env_sps / physics_sps"] = r["env_sps"] / r["physics_sps"]
     r["env_sps / naive_env_sps"] = r["env_sps"] / r["naive_env_sps"]

@@ -79,10 +79,7 @@ class Game:
 
     @staticmethod
     def contact_cost(a, weight: float, clip: bool, cap: float | None = None) -> np.ndarray:
-        c = np.stack([a.cfrc_ext(i) for i in (0, 1)], 1)
-        if clip:
-            c = np.clip(c, -1.0, 1.0)
-        cost = weight * np.square(c).sum(-1)
+        cost = weight * np.square(a.cfrc_clipped if clip else a.cfrc).sum(-1)
         return -(np.minimum(cost, cap) if cap is not None else cost)
 
     @staticmethod
