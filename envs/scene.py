@@ -21,7 +21,6 @@ import numpy as np
 
 ASSET_DIR = os.path.join(os.path.dirname(gymnasium.__file__), "envs", "mujoco", "assets")
 ASSETS = {"ant": "ant.xml", "humanoid": "humanoid.xml"}
-TORSO_HEIGHT = {"ant": 0.75, "humanoid": 1.4}
 ACTION_BOUND = {"ant": 1.0, "humanoid": 0.4}
 
 # Collision bits. Bit 0 is the world (floor, ring) and the ball; agent i owns bit 1 << (i + 1).
@@ -66,10 +65,6 @@ class AgentLayout:
 class Layout:
     agents: tuple[AgentLayout, AgentLayout]
     sensor_adr: dict[str, int] = field(default_factory=dict)  # contact sensors, "found" count
-    ball_qpos: slice | None = None
-    ball_qvel: slice | None = None
-    ball_body: int | None = None
-    ring_geom: int | None = None
 
 
 def _load_agent(morphology: str, parent: mujoco.MjSpec) -> mujoco.MjSpec:
