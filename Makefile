@@ -14,5 +14,8 @@ venv: $(VENV_STAMP)
 test: $(VENV_STAMP)
 	$(PY) -m pytest -q tests
 
+# A short attack on the shipped RunToGoalAnts victim (4 iterations, ~65k steps, a few minutes
+# on 2 cores), then 100 rounds of the saved attacker against it.
 demo: $(VENV_STAMP)
-	$(PY) -m envs.evaluate --env-id SumoAnts-v0 --agent0 random --agent1 zero --episodes 20 --seed 0
+	$(PY) ppo_rnd_victim_aware.py --env-id RunToGoalAnts-v0 --total-timesteps 65536 --save-model --eval-episodes 20 --run-dir runs/demo
+	$(PY) -m envs.evaluate --env-id RunToGoalAnts-v0 --agent0 zoo:1 --agent1 runs/demo/attacker.pt --episodes 100 --seed 0
