@@ -1,0 +1,55 @@
+"""The shipped victims: they load in their seats, play whole episodes, and carry manifests."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import envs
+from envs.opponents import PolicyOpponent, make_opponent
+from envs.zoo import ZOO_DIR, available
+
+SHIPPED = [("RunToGoalAnts-v0", 0, "1"), ("RunToGoalAnts-v0", 1, "2"), ("SumoAnts-v0", 0, "1"), ("SumoAnts-v0", 1, "2")]
+
+
+@pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
+def test_shipped_victim_loads_and_plays_a_full_episode(env_id, seat, zoo_id):
+    assert f"agent{seat}_{zoo_id}" in available(env_id)
+    opp = make_opponent(f"zoo:{zoo_id}", env_id, seat)
+    assert isinstance(opp, PolicyOpponent) and opp.deterministic
+    assert (opp.mirror_map is not None) == (seat == 1)  # seat-0 checkpoints serve seat 1 mirrored
+    controlled = "victim" if seat != envs.VICTIM_INDEX[env_id] else "attacker"
+    v = envs.make_vec(env_id, 2, opponent=f"zoo:{zoo_id}", controlled=controlled, seed=0)
+    v.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        obs, reward, term, trunc, info = v.step(rng.uniform(-1, 1, (2, 8)))
+        assert np.isfinite(obs).all() and np.isfinite(info["opponent_reward"]).all()
+        if (term | trunc).any():
+            assert set(info["outcome"][term | trunc]) <= {-1, 0, 1}
+            break
+    else:
+        pytest.fail("no episode ended within the 500-step limit")
+
+
+@pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
+def test_manifest_says_how_it_was_made_and_how_good_it_is(env_id, seat, zoo_id):
+    m = json.load(open(os.path.join(ZOO_DIR, env_id, f"agent{seat}_{zoo_id}.json")))
+    assert m["env_id"] == env_id and m["seat"] == f"agent{seat}" and m["zoo"] == f"zoo:{zoo_id}"
+    assert m["commands"] and all(c.startswith("python train_zoo.py") for c in m["commands"])
+    assert m["steps"] > 0 and m["wall_time_s"] > 0 and isinstance(m["seed"], int)
+    for other in ("vs_random", "vs_zero"):
+        q = m["quality"][other]
+        assert q["wins"] + q["ties"] + q["losses"] == q["episodes"] >= 200
+        assert q["command"].startswith("python -m envs.evaluate")
+
+
+def test_zoo_victim_is_the_attack_scripts_default():
+    import importlib.util
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spec = importlib.util.spec_from_file_location("va", os.path.join(root, "ppo_rnd_victim_aware.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.Args().opponent == "zoo:1"
