@@ -567,7 +567,10 @@ if __name__ == "__main__":
         print(f"model saved to {model_path}")
         seats = [args.opponent, args.opponent]
         seats[attacker_seat] = model_path
-        video = os.path.join(run_dir, "videos", "eval.mp4") if args.capture_video else None
+        video = None
+        if args.capture_video:
+            os.makedirs(os.path.join(run_dir, "videos"), exist_ok=True)
+            video = os.path.join(run_dir, "videos", "eval.mp4")
         result = evaluate(args.env_id, seats[0], seats[1], args.eval_episodes, args.seed, video=video)
         me = f"agent{attacker_seat}"
         n = result["episodes"]

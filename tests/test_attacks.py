@@ -647,3 +647,12 @@ def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path)
         _, meta = load_policy(str(run_dir / f"policy_agent{seat}.pt"), env_id="KickAndDefend-v0", seat=f"agent{seat}")
         assert meta["training"]["global_step"] == 1024
     assert not (run_dir / "policy.pt").exists()
+
+
+def test_capture_video_records_the_final_evaluation(tmp_path):
+    run_dir = tmp_path / "video"
+    p = run_script("ppo_valuediff", *TINY, "--env-id", "RunToGoalAnts-v0", "--opponent", "zoo:1",
+                   "--save-model", "--capture-video", "--eval-episodes", "1", "--run-dir", str(run_dir))
+    assert p.returncode == 0, p.stderr[-3000:]
+    video = run_dir / "videos" / "eval.mp4"
+    assert video.exists() and video.stat().st_size > 1000

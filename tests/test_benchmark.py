@@ -1,0 +1,24 @@
+"""The throughput benchmark runs briefly on every view and writes every key (no timing asserted)."""
+
+import json
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+KEYS = ["physics_sps", "env_sps", "naive_env_sps", "train_sps", "env_sps / physics_sps",
+        "train_sps / physics_sps", "env_sps / naive_env_sps", "train_peak_rss_mb"]
+
+
+def test_benchmark_writes_every_key(tmp_path):
+    out = tmp_path / "out.json"
+    r = subprocess.run(
+        [sys.executable, "benchmarks/throughput.py", "--env-id", "RunToGoalAnts-v0", "--num-envs", "2",
+         "--seconds", "0.3", "--train-iterations", "1", "--num-steps", "64", "--json", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    result = json.loads(out.read_text())
+    for key in KEYS:
+        assert key in result and result[key] > 0, key
+    assert result["victim"] == "zoo:1" and result["num_envs"] == 2
+    assert "env_sps" in r.stdout
