@@ -12,6 +12,8 @@ Every opponent acts for all N arenas in one call (one batched network forward, n
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 
@@ -91,6 +93,11 @@ def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: b
     else:
         path = spec
     from envs.policy import CheckpointError, load_policy
+
+    if not os.path.exists(path):
+        raise CheckpointError(
+            f"no checkpoint at {path!r} (an opponent is zero, random, zoo:<id> or a checkpoint path)"
+        )
     from envs.symmetry import SYMMETRIC
 
     policy, meta = load_policy(path, env_id=env_id, obs_dim=game.obs_dim, act_dim=act_dim)
