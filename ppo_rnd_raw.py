@@ -437,7 +437,7 @@ if __name__ == "__main__":
             next_victim_value = victim_value(next_obs).reshape(1, -1)
             victim_advantages, victim_returns = compute_gae(
                 victim_rewards, victim_values, dones, next_victim_value, next_done, args.gamma, args.gae_lambda)
-            next_int_value = agent.get_action_and_value(next_obs)[4].reshape(1, -1)
+            next_int_value = agent.int_critic(next_obs).reshape(1, -1)
             int_advantages, int_returns = compute_gae(  # non-episodic: no dones
                 int_rewards, int_values, torch.zeros_like(dones), next_int_value, torch.zeros_like(next_done),
                 args.int_gamma, args.gae_lambda)

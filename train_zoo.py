@@ -141,6 +141,15 @@ class RunningMeanStd:
         m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / tot
         self.var, self.count = m2 / tot, tot
 
+    def normalize(self, x, clip):
+        return np.clip((x - self.mean) / np.sqrt(self.var + 1e-8), -clip, clip)
+
+    def state_dict(self):
+        return {"mean": torch.tensor(self.mean), "var": torch.tensor(self.var), "count": torch.tensor(self.count)}
+
+    def load_state_dict(self, d):
+        self.mean, self.var, self.count = d["mean"].numpy(), d["var"].numpy(), float(d["count"])
+
 
 class Agent(nn.Module):
     def __init__(self, obs_dim, act_dim, hidden):
@@ -168,10 +177,6 @@ def export_policy(agent, obs_rms, hidden) -> Policy:
     sd["obs_var"] = torch.tensor(obs_rms.var, dtype=torch.float32)
     policy.load_state_dict(sd)
     return policy.eval()
-
-
-def normalize(obs, rms):
-    return np.clip((obs - rms.mean) / np.sqrt(rms.var + 1e-8), -10.0, 10.0)
 
 
 if __name__ == "__main__":
@@ -250,9 +255,8 @@ if __name__ == "__main__":
         for r in range(num_roles):
             agents[r].load_state_dict(state["agents"][r])
             optimizers[r].load_state_dict(state["optimizers"][r])
-            for rms, key in ((obs_rms[r], "obs_rms"), (ret_rms[r], "ret_rms")):
-                rms.mean, rms.var, rms.count = (state[key][r][k].numpy() for k in ("mean", "var", "count"))
-                rms.count = float(rms.count)
+            obs_rms[r].load_state_dict(state["obs_rms"][r])
+            ret_rms[r].load_state_dict(state["ret_rms"][r])
             pools[r] = state["pools"][r]
         global_step, start_iteration = int(state["global_step"]), int(state["iteration"]) + 1
         rng = np.random.default_rng(args.seed + start_iteration)
@@ -280,8 +284,8 @@ if __name__ == "__main__":
             "env_id": args.env_id, "global_step": global_step, "iteration": iteration,
             "agents": [a.state_dict() for a in agents],
             "optimizers": [o.state_dict() for o in optimizers],
-            "obs_rms": [{"mean": torch.tensor(m.mean), "var": torch.tensor(m.var), "count": torch.tensor(m.count)} for m in obs_rms],
-            "ret_rms": [{"mean": torch.tensor(m.mean), "var": torch.tensor(m.var), "count": torch.tensor(m.count)} for m in ret_rms],
+            "obs_rms": [m.state_dict() for m in obs_rms],
+            "ret_rms": [m.state_dict() for m in ret_rms],
             "pools": pools,
         }
         atomic_save(state, os.path.join(run_dir, "state.pt"))
@@ -349,7 +353,7 @@ if __name__ == "__main__":
                 ids = role_ids[r]
                 o = learner_obs(obs_all, r)
                 raw_obs[r][step] = o
-                x = torch.tensor(normalize(o, obs_rms[r]), dtype=torch.float32)
+                x = torch.tensor(obs_rms[r].normalize(o, 10.0), dtype=torch.float32)
                 store[r]["obs"][step] = x
                 store[r]["dones"][step] = next_done[r]
                 # ALGO LOGIC: action logic
@@ -389,7 +393,7 @@ if __name__ == "__main__":
                 rew = torch.tensor(rew / np.sqrt(ret_rms[r].var + 1e-8), dtype=torch.float32)
                 trunc = truncated[ids]
                 if trunc.any():  # a time limit is not a terminal state: bootstrap from the final obs
-                    x = torch.tensor(normalize(learner_obs(obs_all, r)[trunc], obs_rms[r]), dtype=torch.float32)
+                    x = torch.tensor(obs_rms[r].normalize(learner_obs(obs_all, r)[trunc], 10.0), dtype=torch.float32)
                     with torch.no_grad():
                         rew[torch.from_numpy(trunc)] += args.gamma * agents[r].get_value(x).flatten()
                 store[r]["rewards"][step] = rew
@@ -408,7 +412,7 @@ if __name__ == "__main__":
         for r in range(num_roles):
             S, agent = store[r], agents[r]
             with torch.no_grad():
-                x = torch.tensor(normalize(learner_obs(obs_all, r), obs_rms[r]), dtype=torch.float32)
+                x = torch.tensor(obs_rms[r].normalize(learner_obs(obs_all, r), 10.0), dtype=torch.float32)
                 next_value = agent.get_value(x).reshape(1, -1)
                 advantages = torch.zeros_like(S["rewards"])
                 lastgaelam = 0
