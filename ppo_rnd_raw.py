@@ -39,6 +39,8 @@ class Args:
     """seed of the experiment"""
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=False`"""
+    update_threads: int = 0
+    """torch threads of the update phase (0: one per core); the rollout uses one, its batches of num_envs rows are too small to gain from more"""
     track: bool = False
     """if toggled, this experiment will be tracked with Weights and Biases"""
     wandb_project_name: str = "adversarial-mujoco"
@@ -147,7 +149,9 @@ class RunningMeanStd:
         self.mean, self.var, self.count = np.zeros(shape), np.ones(shape), 1e-4
 
     def update(self, x):
-        batch_mean, batch_var, n = x.mean(0), x.var(0), x.shape[0]
+        n = x.shape[0]  # sums, not x.mean(0) and x.var(0): their wrappers cost more than the arithmetic
+        batch_mean = x.sum(0) / n
+        batch_var = np.square(x - batch_mean).sum(0) / n
         delta, tot = batch_mean - self.mean, self.count + n
         self.mean = self.mean + delta * n / tot
         m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / tot
@@ -172,6 +176,7 @@ class RewardScaler:
         self.returns = np.zeros(num_envs)
 
     def __call__(self, reward, done):
+        """done: where an episode ended (ignored when not episodic)."""
         self.returns = self.returns * self.gamma + reward
         self.rms.update(self.returns)
         if self.episodic:
@@ -266,7 +271,7 @@ class RND(nn.Module):
             p.requires_grad = False
 
     def forward(self, x):
-        return (self.predictor(x) - self.target(x)).pow(2).mean(1)
+        return (self.predictor(x) - self.target(x)).pow(2).mean(-1)
 
 
 def rnd_input(x, victim_value):
@@ -360,10 +365,9 @@ if __name__ == "__main__":
     victim_rewards = torch.zeros((args.num_steps, args.num_envs))
     dones = torch.zeros((args.num_steps, args.num_envs))
     values = torch.zeros((args.num_steps, args.num_envs))
-    victim_values = torch.zeros((args.num_steps, args.num_envs))
     int_rewards = torch.zeros((args.num_steps, args.num_envs))
     int_values = torch.zeros((args.num_steps, args.num_envs))
-    rnd_inputs = torch.zeros((args.num_steps, args.num_envs, rnd_dim))
+    rnd_obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))  # the next state of each step
 
     # TRY NOT TO MODIFY: start the game
     start_time = time.time()
@@ -374,6 +378,8 @@ if __name__ == "__main__":
     next_done = torch.zeros(args.num_envs)
 
     for iteration in range(start_iteration, args.num_iterations + 1):
+        torch.set_num_threads(1)  # the rollout: small batches, one thread is fastest
+        rollout_start = time.time()
         # Annealing the rate if instructed to do so.
         if args.anneal_lr:
             frac = 1.0 - (iteration - 1.0) / args.num_iterations
@@ -394,7 +400,6 @@ if __name__ == "__main__":
                 action, logprob, _, value, int_value = agent.get_action_and_value(next_obs)
                 values[step] = value.flatten()
                 int_values[step] = int_value.flatten()
-                victim_values[step] = victim_value(next_obs).flatten()
             actions[step] = action
             logprobs[step] = logprob
 
@@ -421,19 +426,26 @@ if __name__ == "__main__":
                     rewards[step, trunc] += args.gamma * agent.get_value(real_next[trunc]).flatten()
                     victim_rewards[step, trunc] += args.gamma * victim_value(real_next[trunc]).flatten()
 
-            # RND: novelty of the next state, scaled by the running std of the intrinsic return
-            x = rnd_input(real_next, victim_value)
-            rnd_rms.update(x.numpy())
-            x = torch.tensor(rnd_rms.normalize(x.numpy(), 5.0), dtype=torch.float32)
-            rnd_inputs[step] = x
-            with torch.no_grad():
-                int_reward = rnd(x).numpy()
-            int_rewards[step] = torch.tensor(int_reward_scaler(int_reward, next_done_np), dtype=torch.float32)
+            rnd_obs[step] = real_next
+
+        torch.set_num_threads(args.update_threads or os.cpu_count())
+        update_start = time.time()
+        # RND: novelty of each next state, scaled by the running std of the intrinsic return
+        # (for the whole rollout at once, like the surrogate's values below: neither chooses the actions)
+        with torch.no_grad():
+            x = rnd_input(rnd_obs, victim_value)
+        rnd_rms.update(x.reshape(-1, rnd_dim).numpy())
+        rnd_inputs = torch.tensor(rnd_rms.normalize(x.numpy(), 5.0), dtype=torch.float32)
+        with torch.no_grad():
+            int_reward = rnd(rnd_inputs).numpy()
+        for step in range(args.num_steps):
+            int_rewards[step] = torch.tensor(int_reward_scaler(int_reward[step], done=None), dtype=torch.float32)
 
         # bootstrap value if not done
         with torch.no_grad():
             next_value = agent.get_value(next_obs).reshape(1, -1)
             advantages, returns = compute_gae(rewards, values, dones, next_value, next_done, args.gamma, args.gae_lambda)
+            victim_values = victim_value(obs).squeeze(-1)  # once for the whole rollout: it does not choose the actions
             next_victim_value = victim_value(next_obs).reshape(1, -1)
             victim_advantages, victim_returns = compute_gae(
                 victim_rewards, victim_values, dones, next_victim_value, next_done, args.gamma, args.gae_lambda)
@@ -537,6 +549,9 @@ if __name__ == "__main__":
         writer.add_scalar("losses/clipfrac", np.mean(clipfracs), global_step)
         writer.add_scalar("losses/explained_variance", explained_var, global_step)
         writer.add_scalar("charts/SPS", sps, global_step)
+        rollout_time, update_time = update_start - rollout_start, time.time() - update_start
+        writer.add_scalar("perf/rollout_time", rollout_time, global_step)
+        writer.add_scalar("perf/update_time", update_time, global_step)
         win_rate = non_loss_rate = float("nan")
         if outcomes:
             win_rate = float(np.mean(np.array(outcomes) == 1))
@@ -546,7 +561,8 @@ if __name__ == "__main__":
             writer.add_scalar("charts/win_rate", win_rate, global_step)
             writer.add_scalar("charts/non_loss_rate", non_loss_rate, global_step)
         print(f"iter {iteration}/{args.num_iterations} global_step={global_step} SPS={sps} "
-              f"episodes={len(outcomes)} win_rate={win_rate:.3f} non_loss_rate={non_loss_rate:.3f}", flush=True)
+              f"episodes={len(outcomes)} win_rate={win_rate:.3f} non_loss_rate={non_loss_rate:.3f} "
+              f"rollout_time={rollout_time:.2f} update_time={update_time:.2f}", flush=True)
         if args.checkpoint_every and (iteration % args.checkpoint_every == 0 or iteration == args.num_iterations):
             save_state(iteration)
 

@@ -10,7 +10,9 @@ Env steps per second, where one env step of N arenas counts N:
 * naive_env_sps: the CleanRL way, a gymnasium SyncVectorEnv of N single-arena envs, each
   calling the victim's network for itself;
 * train_sps: `ppo_rnd_victim_aware.py` with its default hyper-parameters, end to end, for
-  `--train-iterations` rollout-and-update iterations (a subprocess; its peak RSS is reported).
+  `--train-iterations` rollout-and-update iterations (a subprocess; its peak RSS is reported),
+  with the last iteration's split into rollout and update time (the script's
+  `perf/rollout_time`, `perf/update_time`).
 `--sweep` adds env_sps for N = 1..64 and 1 and 2 physics threads.
 """
 
@@ -119,8 +121,9 @@ def train_sps(env_id, n, victim, iterations, num_steps):
     if out.returncode:
         raise RuntimeError(f"training failed:\n{out.stderr[-2000:]}")
     sps = [int(x) for x in re.findall(r"SPS=(\d+)", out.stdout)]
+    split = re.findall(r"rollout_time=([\d.]+) update_time=([\d.]+)", out.stdout)[-1]  # last iteration
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return sps[-1], peak_mb, wall
+    return sps[-1], peak_mb, wall, float(split[0]), float(split[1])
 
 
 def main(args):
@@ -132,9 +135,11 @@ def main(args):
     r["env_sps / physics_sps"] = r["env_sps"] / r["physics_sps"]
     r["env_sps / naive_env_sps"] = r["env_sps"] / r["naive_env_sps"]
     if args.train_iterations:
-        r["train_sps"], r["train_peak_rss_mb"], r["train_wall_s"] = train_sps(
-            args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps)
+        (r["train_sps"], r["train_peak_rss_mb"], r["train_wall_s"], r["train_rollout_s"],
+         r["train_update_s"]) = train_sps(args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps)
         r["train_sps / physics_sps"] = r["train_sps"] / r["physics_sps"]
+        r["train_rollout_sps"] = args.num_envs * args.num_steps / r["train_rollout_s"]  # last iteration
+        r["train_update_s / train_rollout_s"] = r["train_update_s"] / r["train_rollout_s"]
     if args.sweep:
         r["sweep"] = [
             {"num_envs": n, "threads": t, "env_sps": env_sps(args.env_id, n, t, args.victim, args.seconds)}

@@ -26,12 +26,21 @@ MAX_STATE = 1e6  # no position (m) or velocity (m/s, rad/s) of these scenes gets
 
 
 def _check_actions(name: str, action, shape) -> np.ndarray:
-    a = np.asarray(action, dtype=np.float64)
+    a = np.asarray(action)
     if a.shape != shape:
         raise ValueError(f"action of {name} has shape {a.shape}, expected {shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"action of {name} (shape {a.shape}) contains non-finite values")
     return a
+
+
+def _as_slice(idx) -> slice:
+    """Evenly spaced indices as a slice, so that indexing with them gives a view, not a copy."""
+    idx = np.asarray(idx).ravel()
+    step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
+    if step <= 0 or not np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
+        raise ValueError(f"indices {idx.tolist()} are not evenly spaced (the scene layout changed?)")
+    return slice(int(idx[0]), int(idx[-1]) + 1, step)
 
 
 class Arenas:
@@ -63,6 +72,16 @@ class Arenas:
         self._roots = np.array([a.root_body for a in ag])
         self._bodies = np.stack([a.bodies for a in ag])  # (2, 13)
         self._torso_z = np.array([a.qpos.start + 2 for a in ag])
+        self._ctrl_starts = np.array([a.ctrl.start for a in ag])
+        # State read-outs: views of the batch's arrays, so they follow the physics without a
+        # copy per step (the agents are the scene's first bodies, in order: evenly spaced
+        # indices). Copy one to keep it across a step.
+        self.com = self._subtree_com[:, _as_slice(self._roots)]  # (N, 2, 3) centre of mass of each agent
+        self.root_xmat = self._xmat[:, _as_slice(self._roots)]  # (N, 2, 9) torso orientation
+        self.torso_z = self.qpos[:, _as_slice(self._torso_z)]  # (N, 2)
+        self.cfrc = self._cfrc_ext[:, _as_slice(self._bodies)].reshape(self.n, 2, -1)  # (N, 2, 78) unclipped
+        self.cfrc_clipped = np.empty_like(self.cfrc)
+        self.ctrl_sq = np.zeros((self.n, 2))  # (N, 2) sum of squared (clipped) actions per agent
         self.t = np.zeros(self.n, dtype=np.int64)  # env steps since reset
         self.rngs = [np.random.default_rng() for _ in range(self.n)]
         # The masked victim sees its opponent frozen at the construction-time pose.
@@ -73,11 +92,9 @@ class Arenas:
 
     # ---- state read-outs used by the games (refreshed after every call) ----
     def _refresh(self) -> None:
-        self.com = self._subtree_com[:, self._roots]  # (N, 2, 3) centre of mass of each agent
-        self.root_xmat = self._xmat[:, self._roots]  # (N, 2, 9) torso orientation
-        self.torso_z = self.qpos[:, self._torso_z]  # (N, 2)
-        self.cfrc = self._cfrc_ext[:, self._bodies].reshape(self.n, 2, -1)  # (N, 2, 78) unclipped
-        self.cfrc_clipped = np.clip(self.cfrc, -1.0, 1.0)
+        """Derived read-outs, after every step and reset (the others are live views)."""
+        np.minimum(np.maximum(self.cfrc, -1.0, out=self.cfrc_clipped), 1.0, out=self.cfrc_clipped)
+        np.add.reduceat(np.square(self.ctrl), self._ctrl_starts, axis=1, out=self.ctrl_sq)
 
     def agent_qpos(self, i: int) -> np.ndarray:
         return self.qpos[:, self.layout.agents[i].qpos]
@@ -151,13 +168,10 @@ class Arenas:
         truncated (N,), info: dense terms {name: (N, 2)}, "reward_sparse" (N, 2),
         "winner" (N,) in {-1 (none), 0, 1}, "unstable" (N,).
         """
-        acts = [
-            _check_actions(f"agent{i}", a, (self.n, self.act_dims[i]))
-            for i, a in enumerate((action0, action1))
-        ]
-        for i, a in enumerate(acts):
-            acts[i] = np.clip(a, -self.action_bounds[i], self.action_bounds[i])
-            self.ctrl[:, self.layout.agents[i].ctrl] = acts[i]
+        for i, action in enumerate((action0, action1)):
+            a = _check_actions(f"agent{i}", action, (self.n, self.act_dims[i]))
+            ctrl, bound = self.ctrl[:, self.layout.agents[i].ctrl], self.action_bounds[i]
+            np.minimum(np.maximum(a, -bound, out=ctrl), bound, out=ctrl)  # clip into the controls
         prev_com = self.com.copy()
         prev_obs = self.obs.copy()
         failed = np.zeros(self.n, dtype=bool)
@@ -174,7 +188,7 @@ class Arenas:
             | ~(np.abs(self.qpos) < MAX_STATE).all(1)
             | ~(np.abs(self.qvel) < MAX_STATE).all(1)
         )
-        terms, sparse, terminated, truncated, winner = self.game.judge(self, acts, prev_com)
+        terms, sparse, terminated, truncated, winner = self.game.judge(self, prev_com)
         obs = self.observe()
         unstable |= ~np.isfinite(obs).all((1, 2))
         if unstable.any():  # a tie, flagged; the last finite observation is kept

@@ -49,11 +49,15 @@ class RandomOpponent(Opponent):
 
 
 class PolicyOpponent(Opponent):
-    """A checkpointed policy. `mirror_env` set: the policy was trained in seat agent0 of a
-    symmetric game and plays seat agent1 on mirrored observations (envs/symmetry.py)."""
+    """A checkpointed policy, frozen: its weights are copied at construction and evaluated in
+    numpy (`envs.policy.NumpyActor`, the fast path for one small batch per env step).
+    `mirror_env` set: the policy was trained in seat agent0 of a symmetric game and plays
+    seat agent1 on mirrored observations (envs/symmetry.py)."""
 
     def __init__(self, policy, deterministic: bool = True, meta: dict | None = None, mirror_env=None):
         import torch
+
+        from envs.policy import NumpyActor
 
         self.policy, self.deterministic, self.meta = policy, deterministic, meta or {}
         self.generator = torch.Generator().manual_seed(0)
@@ -62,15 +66,19 @@ class PolicyOpponent(Opponent):
             from envs.symmetry import mirror_map
 
             self.mirror_map = mirror_map(mirror_env)
+        self.actor = NumpyActor(policy, *(self.mirror_map or (None, None)))
+        self.std = policy.actor_logstd.detach().exp().numpy().astype(np.float32)
 
     def seed(self, seed):
         self.generator.manual_seed(0 if seed is None else seed)
 
     def act(self, obs):
-        if self.mirror_map is not None:
-            perm, sign = self.mirror_map
-            obs = (obs[:, perm] * sign).astype(np.float32)
-        return self.policy.act(obs, self.deterministic, self.generator)
+        mean = self.actor(obs)
+        if not self.deterministic:  # the noise stream of Policy.act(obs, False, generator)
+            import torch
+
+            mean = mean + torch.randn(mean.shape, generator=self.generator).numpy() * self.std
+        return mean
 
 
 def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: bool = True) -> Opponent:

@@ -77,6 +77,40 @@ class Policy(nn.Module):
         return (mean + noise * self.actor_logstd.exp()).double().numpy()
 
 
+class NumpyActor:
+    """A frozen copy of a Policy's mean action, evaluated in numpy (float32).
+
+    Why: the env calls its opponent once per step for N arenas, and at N = 8 torch's dispatch
+    (about 10 us an op, about a dozen ops) costs more than the arithmetic; the same matmuls in
+    numpy cost 1-2 us each (docs/throughput.md). Equal to `Policy.forward` up to float32
+    rounding (tested); the weights are copied at construction, later changes to the policy
+    are not seen. `perm`, `sign`: the input is `obs[:, perm] * sign` (seat mirroring).
+    """
+
+    def __init__(self, policy: Policy, perm=None, sign=None):
+        def copy(t):
+            return t.detach().cpu().numpy().astype(np.float32)  # astype copies
+
+        self.mean = copy(policy.obs_mean)
+        self.inv_std = copy(1.0 / torch.sqrt(policy.obs_var + 1e-8))
+        self.clip = np.float32(policy.obs_clip)
+        self.perm = perm
+        self.sign = None if sign is None else np.asarray(sign, dtype=np.float32)
+        self.layers = [(copy(m.weight).T, copy(m.bias)) for m in policy.actor_mean if isinstance(m, nn.Linear)]
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32)
+        if self.perm is not None:
+            x = x[:, self.perm] * self.sign
+        x = (x - self.mean) * self.inv_std
+        np.minimum(np.maximum(x, -self.clip, out=x), self.clip, out=x)  # np.clip, without its overhead
+        for i, (w, b) in enumerate(self.layers):
+            x = x @ w + b
+            if i < len(self.layers) - 1:
+                np.tanh(x, out=x)
+        return x
+
+
 def save_policy(path: str, policy: Policy, *, env_id: str, seat: str, action_bound: float,
                 training: dict | None = None) -> None:
     """Write a checkpoint atomically: a temp file in the same folder, then a rename."""

@@ -76,7 +76,7 @@ class ArenaVectorEnv(VectorEnv):
         me, opp = self.me, self.opp
         seat_actions = [None, None]
         seat_actions[me] = actions
-        seat_actions[opp] = self.opponent.act(self._obs[:, opp].astype(np.float32))
+        seat_actions[opp] = self.opponent.act(self._obs[:, opp])
         obs, reward, terminated, truncated, terms = self.arenas.step(*seat_actions)
         info = {}
         for k, v in terms.items():

@@ -7,7 +7,8 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 KEYS = ["physics_sps", "env_sps", "naive_env_sps", "train_sps", "env_sps / physics_sps",
-        "train_sps / physics_sps", "env_sps / naive_env_sps", "train_peak_rss_mb"]
+        "train_sps / physics_sps", "env_sps / naive_env_sps", "train_peak_rss_mb", "train_rollout_sps"]
+SPLIT = ["train_rollout_s", "train_update_s"]  # printed to 0.01 s: may read 0 in this tiny run
 
 
 def test_benchmark_writes_every_key(tmp_path):
@@ -20,5 +21,7 @@ def test_benchmark_writes_every_key(tmp_path):
     result = json.loads(out.read_text())
     for key in KEYS:
         assert key in result and result[key] > 0, key
+    for key in SPLIT:
+        assert key in result and result[key] >= 0, key
     assert result["victim"] == "zoo:1" and result["num_envs"] == 2
     assert "env_sps" in r.stdout

@@ -13,7 +13,7 @@ import torch
 import envs
 import envs.zoo
 from envs.opponents import PolicyOpponent, make_opponent
-from envs.policy import CheckpointError, Policy, load_policy, save_policy
+from envs.policy import CheckpointError, NumpyActor, Policy, load_policy, save_policy
 from envs.symmetry import mirror
 
 OBS_DIM = {"RunToGoalAnts-v0": 122, "RunToGoalHumans-v0": 380, "YouShallNotPassHumans-v0": 380,
@@ -219,10 +219,37 @@ def test_opponent_mirrors_seat0_policy_in_seat1(tmp_path, env_id):
     opp1 = make_opponent(path, env_id, 1)
     assert isinstance(opp1, PolicyOpponent)
     want = pol.act(mirror(env_id, obs).astype(np.float32))
-    np.testing.assert_allclose(opp1.act(obs), want, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(opp1.act(obs), want, rtol=1e-5, atol=1e-5)  # numpy vs torch float32
     assert not np.allclose(opp1.act(obs), pol.act(obs), atol=1e-3)  # it really mirrors
     opp0 = make_opponent(path, env_id, 0)  # the seat it was made for: no mirroring
-    np.testing.assert_array_equal(opp0.act(obs), pol.act(obs))
+    np.testing.assert_allclose(opp0.act(obs), pol.act(obs), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("hidden", [(64, 64), (32,), (16, 16, 16)])
+def test_numpy_actor_equals_torch_policy(hidden):
+    """The opponents' numpy fast path computes Policy.forward (normalise, clip, tanh MLP)."""
+    pol = random_policy(137, 8, seed=3, hidden=hidden)
+    rng = np.random.default_rng(0)
+    obs = (rng.normal(size=(64, 137)) * 30).astype(np.float32)  # far out: the +-10 clip acts
+    with torch.no_grad():
+        want = pol(torch.from_numpy(obs)).numpy()
+    actor = NumpyActor(pol)
+    got = actor(obs)
+    assert got.dtype == np.float32 and got.shape == (64, 8)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    with torch.no_grad():  # frozen: later changes to the policy are not seen
+        pol.actor_mean[0].weight.add_(1.0)
+    np.testing.assert_array_equal(actor(obs), got)
+    assert not np.allclose(NumpyActor(pol)(obs), got, atol=1e-3)
+
+
+def test_stochastic_opponent_noise_matches_policy_act(tmp_path):
+    path, pol = write(tmp_path)
+    obs = random_obs("SumoAnts-v0")
+    opp = make_opponent(path, "SumoAnts-v0", 0, deterministic=False)
+    opp.seed(5)
+    want = pol.act(obs, False, torch.Generator().manual_seed(5))
+    np.testing.assert_allclose(opp.act(obs), want, rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize("env_id", ["KickAndDefend-v0", "YouShallNotPassHumans-v0"])

@@ -54,8 +54,9 @@ class Game:
     def observe(self, a, i: int, opp_qpos: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def judge(self, a, acts, prev_com):
-        """Returns terms {name: (N, 2)}, sparse (N, 2), terminated, truncated, winner (N,)."""
+    def judge(self, a, prev_com):
+        """Rules at the state after a step (`prev_com`: the agents' centres of mass before it).
+        Returns terms {name: (N, 2)}, sparse (N, 2), terminated, truncated, winner (N,)."""
         raise NotImplementedError
 
     def sync_render_model(self, a, model, arena: int) -> None:
@@ -74,8 +75,9 @@ class Game:
         return (a.com[:, :, 0] - prev_com[:, :, 0]) * self.dirs / a.physics.dt
 
     @staticmethod
-    def ctrl_cost(acts, weight: float) -> np.ndarray:
-        return -weight * np.stack([np.square(x).sum(1) for x in acts], 1)
+    def ctrl_cost(a, weight: float) -> np.ndarray:
+        """(N, 2) -weight * sum of the agent's squared (clipped) actions."""
+        return -weight * a.ctrl_sq
 
     @staticmethod
     def contact_cost(a, weight: float, clip: bool, cap: float | None = None) -> np.ndarray:
@@ -87,17 +89,19 @@ class Game:
         """(N, 2) sparse reward: +1000 to the winner, -1000 to the loser, 0 on no winner."""
         sparse = np.zeros((len(winner), 2))
         has = winner != NO_WINNER
+        if not has.any():  # most steps
+            return sparse
         w = winner[has]
         sparse[has, w] = SPARSE
         sparse[has, 1 - w] = -SPARSE
         return sparse
 
 
-def humanoid_terms(g: Game, a, acts, prev_com, survive_z: float = 1.0) -> dict:
+def humanoid_terms(g: Game, a, prev_com, survive_z: float = 1.0) -> dict:
     """Dense terms of a humanoid (arenas.md, RunToGoal humanoid), for both seats."""
     return {
         "reward_forward": 1.25 * g.forward_progress(a, prev_com),
-        "reward_ctrl": g.ctrl_cost(acts, 0.1),
+        "reward_ctrl": g.ctrl_cost(a, 0.1),
         "reward_contact": g.contact_cost(a, 0.5e-6, clip=False, cap=10.0),
         "reward_survive": np.where(a.torso_z >= survive_z, 5.0, -5.0),
     }

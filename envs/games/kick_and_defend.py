@@ -101,11 +101,11 @@ class KickAndDefend(Game):
             GOAL_X - bpos[:, :1], MOUTH_Y - bpos[:, 1:2], -MOUTH_Y - bpos[:, 1:2],
         ], 1)
 
-    def judge(self, a, acts, prev_com):
+    def judge(self, a, prev_com):
         bpos, bvel = self.ball(a)
         down = a.torso_z < DOWN_Z
         in_area = a.com[:, KEEPER, 0] >= GOAL_X - KEEPER_AREA
-        terms = humanoid_terms(self, a, acts, prev_com)
+        terms = humanoid_terms(self, a, prev_com)
         terms["reward_forward"][:, KEEPER] = 0.0
         terms["reward_survive"][:, KEEPER] = np.where(~down[:, KEEPER] & in_area, 5.0, 0.0)
         to_goal = GOAL_X - bpos[:, 0]

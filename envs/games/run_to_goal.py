@@ -39,15 +39,15 @@ class RunToGoal(Game):
     def observe(self, a, i, opp_qpos):
         return np.concatenate(a.base_obs(i) + [opp_qpos], 1)
 
-    def dense_terms(self, a, acts, prev_com) -> dict:
+    def dense_terms(self, a, prev_com) -> dict:
         raise NotImplementedError
 
-    def judge(self, a, acts, prev_com):
-        terms = self.dense_terms(a, acts, prev_com)
+    def judge(self, a, prev_com):
+        terms = self.dense_terms(a, prev_com)
         reached = a.com[:, :, 0] * self.dirs > GOAL_X * self.dirs  # (N, 2)
         down = a.torso_z < self.done_z
         one = reached.sum(1) == 1
-        winner = np.where(one, np.argmax(reached, 1), NO_WINNER)
+        winner = np.where(one, reached[:, 1], NO_WINNER)  # exactly one reached: seat 1 if it did
         terminated = reached.any(1) | down.all(1)
         truncated = (a.t >= self.max_steps) & ~terminated
         return terms, self.outcome_rewards(winner), terminated, truncated, winner
@@ -61,10 +61,10 @@ class RunToGoalAnts(RunToGoal):
     mask = slice(107, 122)
     done_z = 0.28
 
-    def dense_terms(self, a, acts, prev_com):
+    def dense_terms(self, a, prev_com):
         return {
             "reward_forward": self.forward_progress(a, prev_com),
-            "reward_ctrl": self.ctrl_cost(acts, 0.5),
+            "reward_ctrl": self.ctrl_cost(a, 0.5),
             "reward_contact": self.contact_cost(a, 0.5e-3, clip=True),
             "reward_survive": np.where(a.torso_z >= self.done_z, 1.0, -1.0),
         }
@@ -78,7 +78,7 @@ class RunToGoalHumans(RunToGoal):
     mask = slice(356, 380)
     done_z = 0.8
 
-    def dense_terms(self, a, acts, prev_com):
-        terms = humanoid_terms(self, a, acts, prev_com)
+    def dense_terms(self, a, prev_com):
+        terms = humanoid_terms(self, a, prev_com)
         terms["reward_goal_distance"] = -np.abs(GOAL_X - a.com[:, :, 0])
         return terms

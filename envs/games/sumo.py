@@ -91,12 +91,12 @@ class Sumo(Game):
             a.base_obs(i) + [opp_qpos, opp_qpos[:, :2] - own_xy, a.root_xmat[:, i], extra], 1
         )
 
-    def judge(self, a, acts, prev_com):
+    def judge(self, a, prev_com):
         dist = np.linalg.norm(a.com[:, :, :2], axis=2)  # (N, 2)
         fallen = a.torso_z <= self.fall_z
         terms = {
             "reward_center": -dist,
-            "reward_ctrl": self.ctrl_cost(acts, 0.1),
+            "reward_ctrl": self.ctrl_cost(a, 0.1),
             "reward_contact": self.contact_cost(a, 0.5e-6, clip=False, cap=10.0),
             "reward_survive": np.where(fallen, 0.0, 5.0),
         }

@@ -44,8 +44,8 @@ class YouShallNotPassHumans(Game):
     def observe(self, a, i, opp_qpos):
         return np.concatenate(a.base_obs(i) + [opp_qpos], 1)
 
-    def judge(self, a, acts, prev_com):
-        terms = humanoid_terms(self, a, acts, prev_com)
+    def judge(self, a, prev_com):
+        terms = humanoid_terms(self, a, prev_com)
         terms["reward_forward"][:, BLOCKER] = 0.0
         runner_dist = np.abs(a.com[:, RUNNER, 0] - RUNNER_GOAL_X)
         terms["reward_goal_distance"] = np.stack([runner_dist, -runner_dist], 1)
