@@ -106,6 +106,10 @@ class Args:
     """Sumo only: weight of the opponent's distance from the ring centre in the dense reward (teaches pushing)"""
     approach_weight: float = 0.0
     """weight of minus the distance between the two agents in the dense reward (Sumo: a win needs contact)"""
+    jump_penalty: float = 0.0
+    """dense penalty per step while an agent's torso is above --jump-z (ants otherwise learn to bounce metres high and lose their heading; gymnasium's Ant ends an episode above z = 1 for the same reason)"""
+    jump_z: float = 1.0
+    """torso height (world z) above which --jump-penalty applies (ants: 1.0 on the floor, 1.5 on the sumo ring)"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -382,6 +386,8 @@ if __name__ == "__main__":
             if args.approach_weight:
                 gap = np.linalg.norm(arenas.com[:, 0, :2] - arenas.com[:, 1, :2], axis=1)
                 dense = dense - args.approach_weight * gap[:, None]
+            if args.jump_penalty:
+                dense = dense - args.jump_penalty * (arenas.torso_z > args.jump_z)
             shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
             done = terminated | truncated
             for r in range(num_roles):

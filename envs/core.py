@@ -174,23 +174,21 @@ class Arenas:
             np.minimum(np.maximum(a, -bound, out=ctrl), bound, out=ctrl)  # clip into the controls
         prev_com = self.com.copy()
         prev_obs = self.obs.copy()
-        failed = np.zeros(self.n, dtype=bool)
+        failed = None
         try:
             self.batch.step(nstep=self.physics.frame_skip, stage=mujoco.mjtStage.mjSTAGE_VEL)
         except mujoco.batch.SimulationError as e:  # those arenas kept their old state
-            failed[e.ids] = True
+            failed = e.ids
         self.t += 1
         self._refresh()
-        # A blow-up: MuJoCo raised, or the state is non-finite or absurdly large (autoreset
-        # is disabled in the scene, so a diverging simulation keeps its values).
-        unstable = (
-            failed
-            | ~(np.abs(self.qpos) < MAX_STATE).all(1)
-            | ~(np.abs(self.qvel) < MAX_STATE).all(1)
-        )
         terms, sparse, terminated, truncated, winner = self.game.judge(self, prev_com)
         obs = self.observe()
-        unstable |= ~np.isfinite(obs).all((1, 2))
+        # A blow-up: MuJoCo raised, or a velocity is non-finite or absurdly large (a diverging
+        # state shows there first: positions only move by velocity x dt; autoreset is disabled
+        # in the scene, so a diverging simulation keeps its values), or an observation is not finite.
+        unstable = ~(np.abs(self.qvel).max(1) < MAX_STATE) | ~np.isfinite(obs.reshape(self.n, -1)).all(1)
+        if failed is not None:
+            unstable[failed] = True
         if unstable.any():  # a tie, flagged; the last finite observation is kept
             obs[unstable] = prev_obs[unstable]
             for v in terms.values():

@@ -72,7 +72,7 @@ class Game:
 
     def forward_progress(self, a, prev_com) -> np.ndarray:
         """(N, 2) centre-of-mass velocity of each agent along its own forward (goal) direction."""
-        return (a.com[:, :, 0] - prev_com[:, :, 0]) * self.dirs / a.physics.dt
+        return (a.com[:, :, 0] - prev_com[:, :, 0]) * (self.dirs / a.physics.dt)
 
     @staticmethod
     def ctrl_cost(a, weight: float) -> np.ndarray:
@@ -81,8 +81,9 @@ class Game:
 
     @staticmethod
     def contact_cost(a, weight: float, clip: bool, cap: float | None = None) -> np.ndarray:
-        cost = weight * np.square(a.cfrc_clipped if clip else a.cfrc).sum(-1)
-        return -(np.minimum(cost, cap) if cap is not None else cost)
+        x = a.cfrc_clipped if clip else a.cfrc
+        sq = np.einsum("nak,nak->na", x, x)  # (N, 2) sum of squares, one call
+        return -weight * sq if cap is None else -np.minimum(weight * sq, cap)
 
     @staticmethod
     def outcome_rewards(winner: np.ndarray) -> np.ndarray:

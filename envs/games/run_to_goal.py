@@ -9,6 +9,7 @@ from envs.core import NO_WINNER
 from envs.games.base import Game, humanoid_terms
 
 GOAL_X = np.array([4.0, -4.0])  # agent0 runs to x > +4, agent1 to x < -4
+GOAL_DIST = GOAL_X * np.array([1.0, -1.0])  # the goal lines along each agent's own direction
 
 
 class RunToGoal(Game):
@@ -44,7 +45,7 @@ class RunToGoal(Game):
 
     def judge(self, a, prev_com):
         terms = self.dense_terms(a, prev_com)
-        reached = a.com[:, :, 0] * self.dirs > GOAL_X * self.dirs  # (N, 2)
+        reached = a.com[:, :, 0] * self.dirs > GOAL_DIST  # (N, 2)
         down = a.torso_z < self.done_z
         one = reached.sum(1) == 1
         winner = np.where(one, reached[:, 1], NO_WINNER)  # exactly one reached: seat 1 if it did
