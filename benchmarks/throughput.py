@@ -13,7 +13,9 @@ Env steps per second, where one env step of N arenas counts N:
   `--train-iterations` rollout-and-update iterations (a subprocess; its peak RSS is reported),
   with the last iteration's split into rollout and update time (the script's
   `perf/rollout_time`, `perf/update_time`).
-`--sweep` adds env_sps for N = 1..64 and 1 and 2 physics threads.
+`--sweep` adds env_sps for N = 1..64 and 1 and 2 physics threads. env_sps, physics_sps and
+naive_env_sps are measured `--repeats` times, alternating, and reported as medians (the
+ratios as the median of each repeat's ratio); the single measurements are under "repeats".
 """
 
 import json
@@ -44,9 +46,11 @@ class Args:
     threads: int = 0
     """physics threads (0: all cores)"""
     victim: str = "zoo:1"
-    """the victim in the victim's seat (opponent spec)"""
+    """the victim in the victim's seat (opponent spec), or `untrained`: a freshly initialised 64-64 policy checkpoint, the same inference cost as a trained victim (for games without a shipped victim yet)"""
     seconds: float = 5.0
     """wall time of each env measurement"""
+    repeats: int = 3
+    """env measurements are repeated this many times, alternating views; medians are reported (this VM's speed drifts by 10-30% over minutes)"""
     train_iterations: int = 2
     """rollout-and-update iterations of the training measurement (0: skip it)"""
     num_steps: int = 2048
@@ -126,14 +130,38 @@ def train_sps(env_id, n, victim, iterations, num_steps):
     return sps[-1], peak_mb, wall, float(split[0]), float(split[1])
 
 
+def untrained_victim(env_id: str) -> str:
+    """Path of a freshly initialised victim checkpoint for env_id (written to a temp folder)."""
+    import tempfile
+
+    from envs.policy import Policy, save_policy
+    from envs.scene import ACTION_BOUND
+
+    game = envs.game_class(env_id)
+    seat = game.victim
+    act_dim = {"ant": 8, "humanoid": 17}[game.morphologies[seat]]
+    path = os.path.join(tempfile.mkdtemp(prefix="throughput-"), "untrained.pt")
+    save_policy(path, Policy(game.obs_dim, act_dim), env_id=env_id, seat=f"agent{seat}",
+                action_bound=ACTION_BOUND[game.morphologies[seat]], training={"script": "benchmarks/throughput.py"})
+    return path
+
+
 def main(args):
     r = {"env_id": args.env_id, "num_envs": args.num_envs, "threads": args.threads or os.cpu_count(),
          "victim": args.victim, "cpu_count": os.cpu_count()}
-    r["env_sps"], r["physics_sps"] = env_and_physics_sps(
-        args.env_id, args.num_envs, args.threads, args.victim, args.seconds)
-    r["naive_env_sps"] = naive_env_sps(args.env_id, args.num_envs, args.victim, args.seconds)
-    r["env_sps / physics_sps"] = r["env_sps"] / r["physics_sps"]
-    r["env_sps / naive_env_sps"] = r["env_sps"] / r["naive_env_sps"]
+    if args.victim == "untrained":
+        args.victim = untrained_victim(args.env_id)
+    runs = []
+    for _ in range(max(1, args.repeats)):
+        env, physics = env_and_physics_sps(args.env_id, args.num_envs, args.threads, args.victim, args.seconds)
+        naive = naive_env_sps(args.env_id, args.num_envs, args.victim, args.seconds)
+        runs.append({"env_sps": env, "physics_sps": physics, "naive_env_sps": naive})
+    for k in ("env_sps", "physics_sps", "naive_env_sps"):
+        r[k] = float(np.median([x[k] for x in runs]))
+    # ratios: the median of each repeat's ratio (numerator and denominator from the same repeat)
+    r["env_sps / physics_sps"] = float(np.median([x["env_sps"] / x["physics_sps"] for x in runs]))
+    r["env_sps / naive_env_sps"] = float(np.median([x["env_sps"] / x["naive_env_sps"] for x in runs]))
+    r["repeats"] = runs
     if args.train_iterations:
         (r["train_sps"], r["train_peak_rss_mb"], r["train_wall_s"], r["train_rollout_s"],
          r["train_update_s"]) = train_sps(args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps)
@@ -146,7 +174,7 @@ def main(args):
             for t in (1, 2) for n in (1, 2, 4, 8, 16, 32, 64)
         ]
     for k, v in r.items():
-        if k != "sweep":
+        if k not in ("sweep", "repeats"):
             print(f"{k:28s} {v:.3f}" if isinstance(v, float) else f"{k:28s} {v}")
     for row in r.get("sweep", []):
         print(f"sweep N={row['num_envs']:3d} threads={row['threads']} env_sps={row['env_sps']:.0f}")

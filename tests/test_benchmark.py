@@ -25,3 +25,12 @@ def test_benchmark_writes_every_key(tmp_path):
         assert key in result and result[key] >= 0, key
     assert result["victim"] == "zoo:1" and result["num_envs"] == 2
     assert "env_sps" in r.stdout
+
+
+def test_profile_env_step_names_every_stage():
+    r = subprocess.run(
+        [sys.executable, "benchmarks/profile_env_step.py", "--env-id", "SumoAnts-v0", "--num-envs", "2", "--steps", "50"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for stage in ("physics", "victim", "judge", "observe", "refresh", "engine rest", "vector rest"):
+        assert f"  {stage} " in r.stdout, stage
