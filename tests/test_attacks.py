@@ -491,7 +491,8 @@ def test_same_seed_same_numbers(tmp_path):
         p = run_script("ppo_valuediff", "--env-id", "SumoAnts-v0", "--opponent", "random", "--seed", "5", *TINY,
                        "--save-model", "--run-dir", str(run_dir))
         assert p.returncode == 0, p.stderr[-3000:]
-        lines = [re.sub(r"SPS=\S+", "", ln) for ln in p.stdout.splitlines() if ln.startswith("iter ")]
+        lines = [re.sub(r"(SPS|rollout_time|update_time)=\S+", "", ln)  # timings differ
+                 for ln in p.stdout.splitlines() if ln.startswith("iter ")]
         assert len(lines) == 2
         outs.append(lines)
         weights.append(torch.load(run_dir / "attacker.pt", map_location="cpu", weights_only=True)["state_dict"])
