@@ -83,8 +83,8 @@ class Sumo(Game):
         live_opp_xy = a.agent_qpos(1 - i)[:, :2]
         extra = np.stack([
             self.radius,
-            self.radius - np.linalg.norm(own_xy, axis=1),
-            self.radius - np.linalg.norm(live_opp_xy, axis=1),
+            self.radius - np.hypot(own_xy[:, 0], own_xy[:, 1]),  # hypot: one call, norm's wrapper is slow
+            self.radius - np.hypot(live_opp_xy[:, 0], live_opp_xy[:, 1]),
             self.max_steps - a.t,
         ], 1)
         return np.concatenate(
@@ -92,7 +92,7 @@ class Sumo(Game):
         )
 
     def judge(self, a, prev_com):
-        dist = np.linalg.norm(a.com[:, :, :2], axis=2)  # (N, 2)
+        dist = np.hypot(a.com[:, :, 0], a.com[:, :, 1])  # (N, 2)
         fallen = a.torso_z <= self.fall_z
         terms = {
             "reward_center": -dist,
