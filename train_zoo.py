@@ -106,6 +106,10 @@ class Args:
     """Sumo only: weight of the opponent's distance from the ring centre in the dense reward (teaches pushing)"""
     approach_weight: float = 0.0
     """weight of minus the distance between the two agents in the dense reward (Sumo: a win needs contact)"""
+    center_weight: float = 1.0
+    """Sumo only: multiplier of the game's own term minus the distance from the ring centre in the dense reward"""
+    progress_shaping: bool = False
+    """push and approach reward their change per second instead of their level: potential-based shaping, whose sum over an episode is fixed by its first and last state, so that prolonging an episode cannot farm it"""
     jump_penalty: float = 0.0
     """dense penalty per step while an agent's torso is above --jump-z (ants otherwise learn to bounce metres high and lose their heading; gymnasium's Ant ends an episode above z = 1 for the same reason)"""
     jump_z: float = 1.0
@@ -171,6 +175,30 @@ class Agent(nn.Module):
         if action is None:
             action = probs.sample()
         return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+
+def gap(com):
+    """(N, 1) horizontal distance between the two agents' centres of mass."""
+    return np.hypot(com[:, 0, 0] - com[:, 1, 0], com[:, 0, 1] - com[:, 1, 1])[:, None]
+
+
+def dense_reward(args, reward, info, prev_com, com, torso_z, dt):
+    """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs."""
+    dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
+    dense = dense - (1 - args.survive_weight) * info["reward_survive"]
+    if "reward_center" in info:
+        dense = dense - (1 - args.center_weight) * info["reward_center"]
+    if args.push_weight:  # the other agent's distance from the centre
+        push = np.hypot(com[:, ::-1, 0], com[:, ::-1, 1])
+        if args.progress_shaping:
+            push = (push - np.hypot(prev_com[:, ::-1, 0], prev_com[:, ::-1, 1])) / dt
+        dense = dense + args.push_weight * push
+    if args.approach_weight:
+        approach = (gap(prev_com) - gap(com)) / dt if args.progress_shaping else -gap(com)
+        dense = dense + args.approach_weight * approach
+    if args.jump_penalty:
+        dense = dense - args.jump_penalty * (torso_z > args.jump_z)
+    return dense
 
 
 def export_policy(agent, obs_rms, hidden) -> Policy:
@@ -378,16 +406,9 @@ if __name__ == "__main__":
                         actions_seat[s][ids] = opp.act(o.astype(np.float32))
 
             # TRY NOT TO MODIFY: execute the game and log data.
+            prev_com = arenas.com.copy()
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
-            dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
-            dense = dense - (1 - args.survive_weight) * info["reward_survive"]
-            if args.push_weight:
-                dense = dense - args.push_weight * info["reward_center"][:, ::-1]  # the other agent's distance
-            if args.approach_weight:
-                gap = np.linalg.norm(arenas.com[:, 0, :2] - arenas.com[:, 1, :2], axis=1)
-                dense = dense - args.approach_weight * gap[:, None]
-            if args.jump_penalty:
-                dense = dense - args.jump_penalty * (arenas.torso_z > args.jump_z)
+            dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt)
             shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
             done = terminated | truncated
             for r in range(num_roles):

@@ -635,6 +635,47 @@ def test_train_zoo_end_to_end_and_resume(tmp_path):
     assert meta2["training"]["global_step"] == 8192
 
 
+def _shaping_args(**kw):
+    tz = load("train_zoo")
+    return tz, SimpleNamespace(**{**vars(tz.Args()), "ctrl_weight": 0.0, "survive_weight": 0.0,
+                                  "center_weight": 0.0, **kw})
+
+
+def _no_game_terms(n):
+    z = np.zeros((n, 2))
+    return z, {"reward_sparse": z, "reward_ctrl": z, "reward_survive": z, "reward_center": z}
+
+
+@pytest.mark.parametrize("progress", [False, True])
+def test_zoo_shaping_push_and_approach(progress):
+    """Level terms pay every step; progress terms telescope to (end - start) / dt over an episode."""
+    tz, args = _shaping_args(push_weight=1.0, approach_weight=0.0, progress_shaping=progress)
+    rng = np.random.default_rng(0)
+    coms = rng.normal(size=(50, 3, 2, 3))  # 50 states of 3 arenas
+    dt, reward, info = 0.015, *_no_game_terms(3)
+    push = sum(tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), dt) for t in range(1, 50))
+    dist = np.hypot(coms[..., 0], coms[..., 1])[:, :, ::-1]  # the other agent's distance from the centre
+    want = (dist[-1] - dist[0]) / dt if progress else dist[1:].sum(0)
+    np.testing.assert_allclose(push, want, rtol=1e-9, atol=1e-9)
+    args.push_weight, args.approach_weight = 0.0, 2.0
+    approach = sum(tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), dt) for t in range(1, 50))
+    gap = np.hypot(*(coms[:, :, 0, :2] - coms[:, :, 1, :2]).transpose(2, 0, 1))[..., None]  # (50, 3, 1)
+    want = 2.0 * ((gap[0] - gap[-1]) / dt if progress else -gap[1:].sum(0))
+    np.testing.assert_allclose(approach, np.broadcast_to(want, (3, 2)), rtol=1e-9, atol=1e-9)
+
+
+def test_zoo_shaping_jump_penalty_and_weights():
+    tz, args = _shaping_args(jump_penalty=3.0, jump_z=1.0, ctrl_weight=0.5, center_weight=2.0)
+    reward_ctrl, reward_center = np.full((2, 2), -4.0), np.full((2, 2), -1.5)
+    info = {"reward_sparse": np.array([[1000.0, -1000.0], [0, 0]]), "reward_ctrl": reward_ctrl,
+            "reward_survive": np.ones((2, 2)), "reward_center": reward_center}
+    reward = info["reward_sparse"] + reward_ctrl + 1.0 + reward_center + 0.25  # + another dense term
+    com = np.zeros((2, 2, 3))
+    dense = tz.dense_reward(args, reward, info, com, com, np.array([[0.5, 1.2], [0.9, 3.0]]), 0.05)
+    want = 0.5 * reward_ctrl + 2.0 * reward_center + 0.25 - 3.0 * np.array([[0, 1], [0, 1]])
+    np.testing.assert_allclose(dense, want)
+
+
 def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path):
     """KickAndDefend: one policy per role, each written for its own seat; --stop-iteration ends early."""
     run_dir = tmp_path / "kd"
