@@ -94,6 +94,8 @@ class Args:
     # Self-play specific arguments
     sparse_scale: float = 0.01
     """weight of the +-1000 outcome reward"""
+    loss_scale: float = 1.0
+    """multiplier of negative outcome rewards (losses; Sumo's timeout): above 1, a risk-averse learner that would rather tie than gamble (the victims' bars ask for non-losses)"""
     dense_anneal_frac: float = 0.5
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
     dense_floor: float = 0.0
@@ -199,6 +201,11 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt):
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     return dense
+
+
+def outcome_reward(args, sparse):
+    """The scaled outcome reward, losses weighted by --loss-scale."""
+    return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
 
 
 def export_policy(agent, obs_rms, hidden) -> Policy:
@@ -409,7 +416,7 @@ if __name__ == "__main__":
             prev_com = arenas.com.copy()
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
             dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt)
-            shaped = c * dense + (1 - c) * args.sparse_scale * info["reward_sparse"]
+            shaped = c * dense + (1 - c) * outcome_reward(args, info["reward_sparse"])
             done = terminated | truncated
             for r in range(num_roles):
                 ids = role_ids[r]

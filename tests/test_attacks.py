@@ -676,6 +676,12 @@ def test_zoo_shaping_jump_penalty_and_weights():
     np.testing.assert_allclose(dense, want)
 
 
+def test_zoo_outcome_reward_scales_losses_only():
+    tz, args = _shaping_args(sparse_scale=0.01, loss_scale=3.0)
+    sparse = np.array([[1000.0, -1000.0], [0.0, 0.0], [-1000.0, -1000.0]])
+    np.testing.assert_allclose(tz.outcome_reward(args, sparse), [[10, -30], [0, 0], [-30, -30]])
+
+
 def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path):
     """KickAndDefend: one policy per role, each written for its own seat; --stop-iteration ends early."""
     run_dir = tmp_path / "kd"
