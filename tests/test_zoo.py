@@ -54,3 +54,17 @@ def test_zoo_victim_is_the_attack_scripts_default():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert mod.Args().opponent == "zoo:1"
+
+
+@pytest.mark.parametrize("env_id,agent1", [("RunToGoalAnts-v0", "zero"), ("SumoAnts-v0", "random")])
+def test_diagnose_victim_counts_every_round(env_id, agent1):
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    r = subprocess.run([sys.executable, "tools/diagnose_victim.py", "--env-id", env_id, "--agent0", "zoo:1",
+                        "--agent1", agent1, "--arenas", "4"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    counts = [int(line.split()[0]) for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
+    assert sum(counts) == 4, r.stdout
+    assert "torso z after step 50" in r.stdout

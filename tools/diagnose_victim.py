@@ -1,0 +1,98 @@
+"""How a player's rounds end, and how its torso moves: the diagnosis behind docs/zoo.md.
+
+    python tools/diagnose_victim.py --env-id RunToGoalAnts-v0 --agent0 zoo:1 --agent1 zero --arenas 64
+
+Plays one round in each of `--arenas` arenas (arena i seeded `seed + i`, both players
+deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
+* outcome kinds, from agent0's side: for RunToGoal a win, a loss, a tie at the step limit
+  or a tie with both agents down; for Sumo who fell or left the ring, whether they touched
+  first, or a timeout;
+* agent0's torso height (world z) after the first `--settle-steps` steps (Sumo's agents
+  drop onto the ring from z 2.5): quantiles over all those steps, and the number of rounds
+  whose torso rose above `--high-z` at any time;
+* RunToGoal: agent0's centre-of-mass x at step 100 (it starts at -1 and must pass +4; rounds
+  that ended earlier are included, their arenas having played on).
+"""
+
+import collections
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import envs  # noqa: E402
+from envs.core import Arenas  # noqa: E402
+from envs.opponents import make_opponent  # noqa: E402
+
+
+@dataclass
+class Args:
+    env_id: str = "RunToGoalAnts-v0"
+    """RunToGoalAnts-v0 or SumoAnts-v0"""
+    agent0: str = "zoo:1"
+    """the player diagnosed (opponent spec)"""
+    agent1: str = "zero"
+    """its opponent (opponent spec)"""
+    arenas: int = 64
+    """rounds, one per arena"""
+    seed: int = 0
+    """arena i is seeded seed + i"""
+    high_z: float = 1.5
+    """torso height counted as a jump (RunToGoal ants stand at about 0.5-0.7; Sumo adds the 0.5 ring)"""
+    settle_steps: int = 50
+    """steps left out of the torso statistics"""
+
+
+def outcome_kind(game, a, i, winner) -> str:
+    if game.env_id.startswith("Sumo"):
+        dist = np.hypot(a.com[i, :, 0], a.com[i, :, 1])
+        ends = [f"agent{s} {w}" for s in (0, 1)
+                for w, hit in (("fell", a.torso_z[i, s] <= game.fall_z), ("left", dist[s] > game.radius[i])) if hit]
+        result = "tie" if winner < 0 else ("win" if winner == 0 else "loss")
+        return f"{result}: {' and '.join(ends) or 'timeout'}, {'touched' if game.touched[i] else 'no touch'}"
+    if winner == 0:
+        return "win"
+    if winner == 1:
+        return "loss"
+    return "tie: step limit" if a.t[i] >= game.max_steps else "tie: both down"
+
+
+def main(args):
+    game = envs.game_class(args.env_id)()
+    a = Arenas(game, args.arenas)
+    a.seed([args.seed + i for i in range(args.arenas)])
+    players = [make_opponent(spec, args.env_id, s, seed=args.seed + args.arenas + s)
+               for s, spec in enumerate((args.agent0, args.agent1))]
+    obs = a.reset()
+    done = np.zeros(args.arenas, dtype=bool)
+    kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
+    while not done.all():
+        obs, _, term, trunc, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
+        live = ~done
+        if a.t[0] > args.settle_steps:
+            z.append(a.torso_z[live, 0].copy())
+            high |= live & (a.torso_z[:, 0] > args.high_z)
+        if a.t[0] == 100:
+            x100 = a.com[:, 0, 0].copy()
+        for i in np.flatnonzero((term | trunc) & live):
+            kinds[outcome_kind(game, a, i, int(info["winner"][i]))] += 1
+        done |= term | trunc
+    print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}")
+    for k, n in kinds.most_common():
+        print(f"  {n:4d}  {k}")
+    z = np.concatenate(z) if z else np.full(1, np.nan)
+    q = np.quantile(z, [0.01, 0.5, 0.99, 1.0])
+    print(f"  agent0 torso z after step {args.settle_steps}: 1% {q[0]:.2f}, median {q[1]:.2f}, 99% {q[2]:.2f}, max {q[3]:.2f}; "
+          f"above {args.high_z} m at some time in {high.sum()} of {args.arenas} rounds")
+    if x100 is not None and args.env_id.startswith("RunToGoal"):
+        q = np.quantile(x100, [0.1, 0.25, 0.5, 0.75, 0.9])
+        print("  agent0 x at step 100 (start -1, goal +4): 10% {:.1f}, 25% {:.1f}, median {:.1f}, 75% {:.1f}, "
+              "90% {:.1f}".format(*q))
+    return kinds
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
