@@ -145,7 +145,9 @@ class RunningMeanStd:
         self.mean, self.var, self.count = np.zeros(shape), np.ones(shape), 1e-4
 
     def update(self, x):
-        batch_mean, batch_var, n = x.mean(0), x.var(0), x.shape[0]
+        n = x.shape[0]  # sums, not x.mean(0) and x.var(0): their wrappers cost more than the arithmetic
+        batch_mean = x.sum(0) / n
+        batch_var = np.square(x - batch_mean).sum(0) / n
         delta, tot = batch_mean - self.mean, self.count + n
         self.mean = self.mean + delta * n / tot
         m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / tot

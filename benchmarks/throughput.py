@@ -28,13 +28,11 @@ import time
 from dataclasses import dataclass
 
 import gymnasium
-import mujoco
 import numpy as np
 import tyro
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import envs  # noqa: E402
-from envs.core import Arenas  # noqa: E402
 
 
 @dataclass
@@ -135,11 +133,11 @@ def untrained_victim(env_id: str) -> str:
     import tempfile
 
     from envs.policy import Policy, save_policy
-    from envs.scene import ACTION_BOUND
+    from envs.scene import ACT_DIM, ACTION_BOUND
 
     game = envs.game_class(env_id)
     seat = game.victim
-    act_dim = {"ant": 8, "humanoid": 17}[game.morphologies[seat]]
+    act_dim = ACT_DIM[game.morphologies[seat]]
     path = os.path.join(tempfile.mkdtemp(prefix="throughput-"), "untrained.pt")
     save_policy(path, Policy(game.obs_dim, act_dim), env_id=env_id, seat=f"agent{seat}",
                 action_bound=ACTION_BOUND[game.morphologies[seat]], training={"script": "benchmarks/throughput.py"})

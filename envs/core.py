@@ -69,16 +69,15 @@ class Arenas:
         ag = self.layout.agents
         self.act_dims = tuple(a.nu for a in ag)
         self.action_bounds = tuple(ACTION_BOUND[a.morphology] for a in ag)
-        self._roots = np.array([a.root_body for a in ag])
         self._bodies = np.stack([a.bodies for a in ag])  # (2, 13)
-        self._torso_z = np.array([a.qpos.start + 2 for a in ag])
         self._ctrl_starts = np.array([a.ctrl.start for a in ag])
         # State read-outs: views of the batch's arrays, so they follow the physics without a
         # copy per step (the agents are the scene's first bodies, in order: evenly spaced
         # indices). Copy one to keep it across a step.
-        self.com = self._subtree_com[:, _as_slice(self._roots)]  # (N, 2, 3) centre of mass of each agent
-        self.root_xmat = self._xmat[:, _as_slice(self._roots)]  # (N, 2, 9) torso orientation
-        self.torso_z = self.qpos[:, _as_slice(self._torso_z)]  # (N, 2)
+        roots = _as_slice([a.root_body for a in ag])
+        self.com = self._subtree_com[:, roots]  # (N, 2, 3) centre of mass of each agent
+        self.root_xmat = self._xmat[:, roots]  # (N, 2, 9) torso orientation
+        self.torso_z = self.qpos[:, _as_slice([a.qpos.start + 2 for a in ag])]  # (N, 2)
         self.cfrc = self._cfrc_ext[:, _as_slice(self._bodies)].reshape(self.n, 2, -1)  # (N, 2, 78) unclipped
         self.cfrc_clipped = np.empty_like(self.cfrc)
         self.ctrl_sq = np.zeros((self.n, 2))  # (N, 2) sum of squared (clipped) actions per agent

@@ -86,10 +86,10 @@ def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: b
     from envs import game_class
 
     game = game_class(env_id)
-    from envs.scene import ACTION_BOUND
+    from envs.scene import ACT_DIM, ACTION_BOUND
 
     morph = game.morphologies[seat]
-    act_dim = {"ant": 8, "humanoid": 17}[morph]
+    act_dim = ACT_DIM[morph]
     if spec == "zero":
         return ZeroOpponent(act_dim)
     if spec == "random":

@@ -22,6 +22,7 @@ import numpy as np
 ASSET_DIR = os.path.join(os.path.dirname(gymnasium.__file__), "envs", "mujoco", "assets")
 ASSETS = {"ant": "ant.xml", "humanoid": "humanoid.xml"}
 ACTION_BOUND = {"ant": 1.0, "humanoid": 0.4}
+ACT_DIM = {"ant": 8, "humanoid": 17}  # motors of each body
 
 # Collision bits. Bit 0 is the world (floor, ring) and the ball; agent i owns bit 1 << (i + 1).
 # Agents touch the world and each other; humanoids also touch themselves (as in the asset),

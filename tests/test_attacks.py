@@ -143,7 +143,19 @@ def test_truncation_bootstrap_equals_reference(script):
 # 2. running statistics
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
+def test_train_zoo_keeps_the_scripts_running_mean_std():
+    """Each script is self-contained (CleanRL style), so train_zoo.py has its own copy: the same text."""
+    def source(script):
+        text = open(os.path.join(ROOT, script + ".py")).read()
+        return re.search(r"^class RunningMeanStd:.*?(?=\n\n\n)", text, re.S | re.M).group(0)
+
+    want = source("ppo_valuediff")
+    assert "def update" in want
+    for script in SCRIPTS[1:] + ("train_zoo",):
+        assert source(script) == want, script
+
+
+@pytest.mark.parametrize("script", SCRIPTS + ("train_zoo",))
 def test_running_mean_std_matches_numpy(script):
     m = load(script)
     rng = np.random.default_rng(2)
