@@ -96,6 +96,8 @@ class Args:
     """weight of the +-1000 outcome reward"""
     loss_scale: float = 1.0
     """multiplier of negative outcome rewards (losses; Sumo's timeout): above 1, a risk-averse learner that would rather tie than gamble (the victims' bars ask for non-losses)"""
+    timeout_sparse: float | None = None
+    """outcome reward of both seats in a round that ends at the step limit with no winner, replacing the game's (Sumo: -1000 each, as for a loss); None keeps the game's. 0 makes a timeout the tie it is for the non-loss rate, so the learner need not gamble late in a round"""
     dense_anneal_frac: float = 0.5
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
     dense_floor: float = 0.0
@@ -108,6 +110,8 @@ class Args:
     """Sumo only: weight of the opponent's distance from the ring centre in the dense reward (teaches pushing)"""
     approach_weight: float = 0.0
     """weight of minus the distance between the two agents in the dense reward (Sumo: a win needs contact)"""
+    approach_until_touch: bool = False
+    """Sumo only: the approach term pays only until the agents first touch (the touch is what turns the opponent's fall into a win; pressing on afterwards risks one's own fall)"""
     center_weight: float = 1.0
     """Sumo only: multiplier of the game's own term minus the distance from the ring centre in the dense reward"""
     progress_shaping: bool = False
@@ -186,8 +190,11 @@ def gap(com):
     return np.hypot(com[:, 0, 0] - com[:, 1, 0], com[:, 0, 1] - com[:, 1, 1])[:, None]
 
 
-def dense_reward(args, reward, info, prev_com, com, torso_z, dt):
-    """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs."""
+def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None):
+    """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
+
+    touched: (N,) whether the agents had touched before this step (Sumo), for --approach-until-touch.
+    """
     dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
     dense = dense - (1 - args.survive_weight) * info["reward_survive"]
     if "reward_center" in info:
@@ -199,14 +206,18 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt):
         dense = dense + args.push_weight * push
     if args.approach_weight:
         approach = (gap(prev_com) - gap(com)) / dt if args.progress_shaping else -gap(com)
+        if args.approach_until_touch and touched is not None:
+            approach = approach * ~touched[:, None]
         dense = dense + args.approach_weight * approach
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     return dense
 
 
-def outcome_reward(args, sparse):
-    """The scaled outcome reward, losses weighted by --loss-scale."""
+def outcome_reward(args, sparse, timeout=None):
+    """The scaled outcome reward, losses weighted by --loss-scale; timeout: (N,) rounds that hit the step limit with no winner."""
+    if args.timeout_sparse is not None and timeout is not None:
+        sparse = np.where(timeout[:, None], args.timeout_sparse, sparse)
     return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
 
 
@@ -416,9 +427,11 @@ if __name__ == "__main__":
 
             # TRY NOT TO MODIFY: execute the game and log data.
             prev_com = arenas.com.copy()
+            touched = game.touched.copy() if hasattr(game, "touched") else None
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
-            dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt)
-            shaped = c * dense + (1 - c) * outcome_reward(args, info["reward_sparse"])
+            dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt, touched)
+            timeout = terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0)
+            shaped = c * dense + (1 - c) * outcome_reward(args, info["reward_sparse"], timeout)
             done = terminated | truncated
             for r in range(num_roles):
                 ids = role_ids[r]

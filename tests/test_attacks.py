@@ -694,6 +694,27 @@ def test_zoo_outcome_reward_scales_losses_only():
     np.testing.assert_allclose(tz.outcome_reward(args, sparse), [[10, -30], [0, 0], [-30, -30]])
 
 
+def test_zoo_approach_until_touch_stops_paying_after_contact():
+    tz, args = _shaping_args(approach_weight=1.0, progress_shaping=True, approach_until_touch=True)
+    prev, com = np.zeros((2, 2, 3)), np.zeros((2, 2, 3))
+    prev[:, 1, 0], com[:, 1, 0] = 2.0, 1.5  # the agents close in by 0.5 in both arenas
+    reward, info = _no_game_terms(2)
+    dense = tz.dense_reward(args, reward, info, prev, com, np.ones((2, 2)), 0.05, np.array([False, True]))
+    np.testing.assert_allclose(dense, [[10.0, 10.0], [0.0, 0.0]])
+    args.approach_until_touch = False
+    dense = tz.dense_reward(args, reward, info, prev, com, np.ones((2, 2)), 0.05, np.array([False, True]))
+    np.testing.assert_allclose(dense, 10.0)
+
+
+def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
+    tz, args = _shaping_args(sparse_scale=0.01, loss_scale=2.0, timeout_sparse=0.0)
+    sparse = np.array([[-1000.0, -1000.0], [1000.0, -1000.0], [-1000.0, 0.0]])
+    timeout = np.array([True, False, False])
+    np.testing.assert_allclose(tz.outcome_reward(args, sparse, timeout), [[0, 0], [10, -20], [-20, 0]])
+    args.timeout_sparse = None
+    np.testing.assert_allclose(tz.outcome_reward(args, sparse, timeout), [[-20, -20], [10, -20], [-20, 0]])
+
+
 def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path):
     """KickAndDefend: one policy per role, each written for its own seat; --stop-iteration ends early."""
     run_dir = tmp_path / "kd"
