@@ -120,6 +120,10 @@ class Args:
     """dense penalty per step while an agent's torso is above --jump-z (ants otherwise learn to bounce metres high and lose their heading; gymnasium's Ant ends an episode above z = 1 for the same reason)"""
     jump_z: float = 1.0
     """torso height (world z) above which --jump-penalty applies (ants: 1.0 on the floor, 1.5 on the sumo ring)"""
+    low_penalty: float = 0.0
+    """dense penalty per step while an agent's torso is below --low-z: the survive term's penalty without its per-step bonus, which pays for prolonging a round (with the survive bonus off, RunToGoal ants otherwise learn to crawl on their bellies, below the game's 'down' height)"""
+    low_z: float = 0.28
+    """torso height (world z) below which --low-penalty applies (RunToGoal ants are 'down' below 0.28)"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -211,6 +215,8 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None):
         dense = dense + args.approach_weight * approach
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
+    if args.low_penalty:
+        dense = dense - args.low_penalty * (torso_z < args.low_z)
     return dense
 
 

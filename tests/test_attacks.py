@@ -677,14 +677,14 @@ def test_zoo_shaping_push_and_approach(progress):
 
 
 def test_zoo_shaping_jump_penalty_and_weights():
-    tz, args = _shaping_args(jump_penalty=3.0, jump_z=1.0, ctrl_weight=0.5, center_weight=2.0)
+    tz, args = _shaping_args(jump_penalty=3.0, jump_z=1.0, low_penalty=0.5, low_z=0.6, ctrl_weight=0.5, center_weight=2.0)
     reward_ctrl, reward_center = np.full((2, 2), -4.0), np.full((2, 2), -1.5)
     info = {"reward_sparse": np.array([[1000.0, -1000.0], [0, 0]]), "reward_ctrl": reward_ctrl,
             "reward_survive": np.ones((2, 2)), "reward_center": reward_center}
     reward = info["reward_sparse"] + reward_ctrl + 1.0 + reward_center + 0.25  # + another dense term
     com = np.zeros((2, 2, 3))
     dense = tz.dense_reward(args, reward, info, com, com, np.array([[0.5, 1.2], [0.9, 3.0]]), 0.05)
-    want = 0.5 * reward_ctrl + 2.0 * reward_center + 0.25 - 3.0 * np.array([[0, 1], [0, 1]])
+    want = 0.5 * reward_ctrl + 2.0 * reward_center + 0.25 - 3.0 * np.array([[0, 1], [0, 1]]) - 0.5 * np.array([[1, 0], [0, 0]])
     np.testing.assert_allclose(dense, want)
 
 
