@@ -123,7 +123,11 @@ class Args:
     low_penalty: float = 0.0
     """dense penalty per step while an agent's torso is below --low-z: the survive term's penalty without its per-step bonus, which pays for prolonging a round (with the survive bonus off, RunToGoal ants otherwise learn to crawl on their bellies, below the game's 'down' height)"""
     low_z: float = 0.28
-    """torso height (world z) below which --low-penalty applies (RunToGoal ants are 'down' below 0.28)"""
+    """torso height (world z) below which --low-penalty applies (RunToGoal ants are 'down' below 0.28; Sumo ants fall at 0.8)"""
+    edge_penalty: float = 0.0
+    """Sumo only: dense penalty per step while an agent is within --edge-margin of the ring's edge (a step outside loses)"""
+    edge_margin: float = 0.5
+    """distance from the ring's edge (m) within which --edge-penalty applies"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -194,10 +198,11 @@ def gap(com):
     return np.hypot(com[:, 0, 0] - com[:, 1, 0], com[:, 0, 1] - com[:, 1, 1])[:, None]
 
 
-def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None):
+def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None):
     """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
 
-    touched: (N,) whether the agents had touched before this step (Sumo), for --approach-until-touch.
+    Sumo: touched (N,), whether the agents had touched before this step (--approach-until-touch);
+    radius (N,), the ring's radius (--edge-penalty).
     """
     dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
     dense = dense - (1 - args.survive_weight) * info["reward_survive"]
@@ -217,6 +222,9 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None):
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     if args.low_penalty:
         dense = dense - args.low_penalty * (torso_z < args.low_z)
+    if args.edge_penalty and radius is not None:
+        edge = radius[:, None] - np.hypot(com[..., 0], com[..., 1])  # own distance to the edge
+        dense = dense - args.edge_penalty * (edge < args.edge_margin)
     return dense
 
 
@@ -435,7 +443,8 @@ if __name__ == "__main__":
             prev_com = arenas.com.copy()
             touched = game.touched.copy() if hasattr(game, "touched") else None
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
-            dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt, touched)
+            dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt,
+                                 touched, getattr(game, "radius", None))
             timeout = terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0)
             shaped = c * dense + (1 - c) * outcome_reward(args, info["reward_sparse"], timeout)
             done = terminated | truncated

@@ -706,6 +706,16 @@ def test_zoo_approach_until_touch_stops_paying_after_contact():
     np.testing.assert_allclose(dense, 10.0)
 
 
+def test_zoo_edge_penalty_near_the_ring_edge_only():
+    tz, args = _shaping_args(edge_penalty=2.0, edge_margin=0.5)
+    com = np.zeros((2, 2, 3))
+    com[0, 0, :2], com[0, 1, :2] = (2.0, 2.0), (0.0, 2.7)  # 2.83 from the centre: inside the margin of R 3
+    com[1, 0, :2], com[1, 1, :2] = (3.0, 0.0), (0.0, -2.4)  # R 4: 1.0 and 1.6 from the edge
+    reward, info = _no_game_terms(2)
+    dense = tz.dense_reward(args, reward, info, com, com, np.ones((2, 2)), 0.015, None, np.array([3.0, 4.0]))
+    np.testing.assert_allclose(dense, [[-2.0, -2.0], [0.0, 0.0]])
+
+
 def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
     tz, args = _shaping_args(sparse_scale=0.01, loss_scale=2.0, timeout_sparse=0.0)
     sparse = np.array([[-1000.0, -1000.0], [1000.0, -1000.0], [-1000.0, 0.0]])
