@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -68,3 +69,9 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
     counts = [int(line.split()[0]) for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
     assert sum(counts) == 4, r.stdout
     assert "torso z after step 50" in r.stdout
+    if env_id.startswith("Sumo"):
+        m = re.search(r"touching at the first step: (\d+) of 4 rounds; agent0 lost (\d+) of them and (\d+) of the other (\d+)",
+                      r.stdout)
+        assert m, r.stdout
+        n, lost_t, lost_o, other = map(int, m.groups())
+        assert n + other == 4 and lost_t <= n and lost_o <= other

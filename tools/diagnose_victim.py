@@ -11,7 +11,10 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   drop onto the ring from z 2.5): quantiles over all those steps, and the number of rounds
   whose torso rose above `--high-z` at any time;
 * RunToGoal: agent0's centre-of-mass x at step 100 (it starts at -1 and must pass +4; rounds
-  that ended earlier are included, their arenas having played on).
+  that ended earlier are included, their arenas having played on);
+* Sumo: the rounds whose agents touch at the first step (their spawn points, as close as
+  0.6 m apart under the spawn rule, put the falling ants' legs inside each other), and
+  agent0's losses among them and among the others.
 """
 
 import collections
@@ -69,6 +72,7 @@ def main(args):
     obs = a.reset()
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
+    first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
     while not done.all():
         obs, _, term, trunc, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
         live = ~done
@@ -77,8 +81,11 @@ def main(args):
             high |= live & (a.torso_z[:, 0] > args.high_z)
         if a.t[0] == 100:
             x100 = a.com[:, 0, 0].copy()
+        if first_touch is None and hasattr(game, "touched"):
+            first_touch = game.touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
             kinds[outcome_kind(game, a, i, int(info["winner"][i]))] += 1
+            lost[i] = info["winner"][i] == 1
         done |= term | trunc
     print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}")
     for k, n in kinds.most_common():
@@ -91,6 +98,10 @@ def main(args):
         q = np.quantile(x100, [0.1, 0.25, 0.5, 0.75, 0.9])
         print("  agent0 x at step 100 (start -1, goal +4): 10% {:.1f}, 25% {:.1f}, median {:.1f}, 75% {:.1f}, "
               "90% {:.1f}".format(*q))
+    if first_touch is not None:
+        n = first_touch.sum()
+        print(f"  touching at the first step: {n} of {args.arenas} rounds; agent0 lost {lost[first_touch].sum()} of them "
+              f"and {lost[~first_touch].sum()} of the other {args.arenas - n}")
     return kinds
 
 
