@@ -215,15 +215,15 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
         dense = dense + args.push_weight * push
     if args.approach_weight:
         approach = (gap(prev_com) - gap(com)) / dt if args.progress_shaping else -gap(com)
-        if args.approach_until_touch and touched is not None:
+        if args.approach_until_touch:
             approach = approach * ~touched[:, None]
         dense = dense + args.approach_weight * approach
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     if args.low_penalty:
         dense = dense - args.low_penalty * (torso_z < args.low_z)
-    if args.edge_penalty and radius is not None:
-        edge = radius[:, None] - np.hypot(com[..., 0], com[..., 1])  # own distance to the edge
+    if args.edge_penalty:
+        edge = radius[:, None] + info["reward_center"]  # own distance to the edge (reward_center: -distance from the centre)
         dense = dense - args.edge_penalty * (edge < args.edge_margin)
     return dense
 
@@ -250,6 +250,10 @@ if __name__ == "__main__":
     game_cls = envs.game_class(args.env_id)
     if args.num_envs < 2 or args.num_envs % 2 or args.num_steps < 1 or args.total_timesteps < 1:
         raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
+    sumo_only = [f for f, on in (("--push-weight", args.push_weight), ("--approach-until-touch", args.approach_until_touch),
+                                 ("--edge-penalty", args.edge_penalty)) if on]
+    if sumo_only and not args.env_id.startswith("Sumo"):
+        raise SystemExit(f"{', '.join(sumo_only)}: Sumo games only, not {args.env_id}")
     symmetric = args.env_id in SYMMETRIC
     num_roles = 1 if symmetric else 2
     args.batch_size = int(args.num_envs * args.num_steps)
@@ -441,11 +445,12 @@ if __name__ == "__main__":
 
             # TRY NOT TO MODIFY: execute the game and log data.
             prev_com = arenas.com.copy()
-            touched = game.touched.copy() if hasattr(game, "touched") else None
+            touched = game.touched.copy() if args.approach_until_touch else None  # before this step's contacts
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
             dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt,
                                  touched, getattr(game, "radius", None))
-            timeout = terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0)
+            timeout = None if args.timeout_sparse is None else (
+                terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0))
             shaped = c * dense + (1 - c) * outcome_reward(args, info["reward_sparse"], timeout)
             done = terminated | truncated
             for r in range(num_roles):

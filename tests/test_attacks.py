@@ -712,8 +712,18 @@ def test_zoo_edge_penalty_near_the_ring_edge_only():
     com[0, 0, :2], com[0, 1, :2] = (2.0, 2.0), (0.0, 2.7)  # 2.83 from the centre: inside the margin of R 3
     com[1, 0, :2], com[1, 1, :2] = (3.0, 0.0), (0.0, -2.4)  # R 4: 1.0 and 1.6 from the edge
     reward, info = _no_game_terms(2)
+    info["reward_center"] = -np.hypot(com[..., 0], com[..., 1])  # the game's own term
+    reward = reward + info["reward_center"]
     dense = tz.dense_reward(args, reward, info, com, com, np.ones((2, 2)), 0.015, None, np.array([3.0, 4.0]))
     np.testing.assert_allclose(dense, [[-2.0, -2.0], [0.0, 0.0]])
+
+
+def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
+    p = run_script("train_zoo", "--env-id", "RunToGoalAnts-v0", "--edge-penalty", "1", "--approach-until-touch",
+                   "--run-dir", str(tmp_path / "x"))
+    assert p.returncode != 0
+    assert "--approach-until-touch, --edge-penalty: Sumo games only, not RunToGoalAnts-v0" in p.stderr
+    assert not (tmp_path / "x").exists()
 
 
 def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
