@@ -23,6 +23,7 @@ from torch.utils.tensorboard import SummaryWriter
 
 import envs
 from envs.core import Arenas
+from envs.games.base import SPARSE
 from envs.opponents import PolicyOpponent, make_opponent
 from envs.policy import Policy, atomic_save, mlp, save_policy
 from envs.symmetry import SYMMETRIC, mirror_map
@@ -124,6 +125,12 @@ class Args:
     """dense penalty per step while an agent's torso is below --low-z: the survive term's penalty without its per-step bonus, which pays for prolonging a round (with the survive bonus off, RunToGoal ants otherwise learn to crawl on their bellies, below the game's 'down' height)"""
     low_z: float = 0.28
     """torso height (world z) below which --low-penalty applies (RunToGoal ants are 'down' below 0.28; Sumo ants fall at 0.8)"""
+    detour_weight: float = 0.0
+    """RunToGoal only: weight of the progress along the shortest path to the goal line around the opponent (a disk of --detour-radius at its centre of mass), beyond the straight-line progress that the game's forward term pays: potential-based, so that stepping aside in front of a standing opponent pays as running does"""
+    detour_radius: float = 1.5
+    """radius (m) of the disk around the opponent's centre of mass that --detour-weight's path goes round (two ants pass clear at about 1.6 m)"""
+    unhealthy_terminate: bool = False
+    """end the learner's round as a loss (-1000 for it) at the first step its torso leaves [--low-z, --jump-z], as gymnasium's Ant ends an episode outside its healthy z range: a training rule only, the game's own rules are unchanged (RunToGoal ants: a victim that never dips below the 'down' height, so a fallen opponent cannot turn the round into a tie, and never hops over the opponent)"""
     edge_penalty: float = 0.0
     """Sumo only: dense penalty per step while an agent is within --edge-margin of the ring's edge (a step outside loses)"""
     edge_margin: float = 0.5
@@ -198,6 +205,19 @@ def gap(com):
     return np.hypot(com[:, 0, 0] - com[:, 1, 0], com[:, 0, 1] - com[:, 1, 1])[:, None]
 
 
+def detour(com, dirs, r):
+    """(N, 2) extra length of each agent's shortest path to its goal line (straight ahead along
+    dirs[i]) when it must go round a disk of radius r at the other agent's centre of mass:
+    tangent to the disk, along it to its side point, then straight; 0 when unobstructed."""
+    p = com[:, :, :2] - com[:, ::-1, :2]  # (N, 2, 2): own xy relative to the other agent
+    px, py = p[..., 0] * dirs, np.abs(p[..., 1])  # own frame: the goal line lies ahead at +x
+    n = np.maximum(np.hypot(px, py), 1e-9)
+    d = np.maximum(n, r)  # inside the disk: measured from its boundary
+    px, py = px * d / n, py * d / n
+    arc = np.arctan2(py, px) - np.arccos(r / d) - np.pi / 2  # from the tangent point to the side point
+    return np.where((px < 0) & (arc > 0), np.sqrt(d * d - r * r) + r * arc + px, 0.0)
+
+
 def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None):
     """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
 
@@ -218,6 +238,9 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
         if args.approach_until_touch:
             approach = approach * ~touched[:, None]
         dense = dense + args.approach_weight * approach
+    if args.detour_weight:
+        dirs = np.array([1.0, -1.0])  # RunToGoal: agent0 runs to +x, agent1 to -x
+        dense = dense + args.detour_weight * (detour(prev_com, dirs, args.detour_radius) - detour(com, dirs, args.detour_radius)) / dt
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     if args.low_penalty:
@@ -233,6 +256,12 @@ def outcome_reward(args, sparse, timeout=None):
     if args.timeout_sparse is not None and timeout is not None:
         sparse = np.where(timeout[:, None], args.timeout_sparse, sparse)
     return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
+
+
+def unhealthy(args, torso_z, seat):
+    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z]."""
+    z = torso_z[np.arange(len(seat)), seat]
+    return (z < args.low_z) | (z > args.jump_z)
 
 
 def export_policy(agent, obs_rms, hidden) -> Policy:
@@ -254,6 +283,8 @@ if __name__ == "__main__":
                                  ("--edge-penalty", args.edge_penalty)) if on]
     if sumo_only and not args.env_id.startswith("Sumo"):
         raise SystemExit(f"{', '.join(sumo_only)}: Sumo games only, not {args.env_id}")
+    if args.detour_weight and not args.env_id.startswith("RunToGoal"):
+        raise SystemExit(f"--detour-weight: RunToGoal games only, not {args.env_id}")
     symmetric = args.env_id in SYMMETRIC
     num_roles = 1 if symmetric else 2
     args.batch_size = int(args.num_envs * args.num_steps)
@@ -412,7 +443,7 @@ if __name__ == "__main__":
             else:
                 o, o_name = PolicyOpponent(o), "snapshot"
             opponents.append((g, o, o_name))
-        outcomes = {"win": 0, "tie": 0, "loss": 0}
+        outcomes = {"win": 0, "tie": 0, "loss": 0, "fell": 0}
         outcome_by_kind = {}
         ep_returns = []
 
@@ -451,7 +482,14 @@ if __name__ == "__main__":
                                  touched, getattr(game, "radius", None))
             timeout = None if args.timeout_sparse is None else (
                 terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0))
-            shaped = c * dense + (1 - c) * outcome_reward(args, info["reward_sparse"], timeout)
+            sparse = info["reward_sparse"]
+            fell = np.zeros(args.num_envs, dtype=bool)
+            if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it
+                fell = unhealthy(args, arenas.torso_z, seat) & ~(terminated | truncated)
+                sparse = sparse.copy()
+                sparse[fell, seat[fell]] = -SPARSE
+                terminated = terminated | fell
+            shaped = c * dense + (1 - c) * outcome_reward(args, sparse, timeout)
             done = terminated | truncated
             for r in range(num_roles):
                 ids = role_ids[r]
@@ -471,7 +509,7 @@ if __name__ == "__main__":
                 ids = np.flatnonzero(done)
                 for k in ids:
                     w = info["winner"][k]
-                    res = "tie" if w < 0 else ("win" if w == seat[k] else "loss")
+                    res = "fell" if fell[k] else "tie" if w < 0 else ("win" if w == seat[k] else "loss")
                     outcomes[res] += 1
                     kind = next(name for g, _, name in opponents if k in g)
                     outcome_by_kind.setdefault(kind, []).append(res == "win")
@@ -569,7 +607,7 @@ if __name__ == "__main__":
                 writer.add_scalar(f"charts/win_rate_vs_{kind}", np.mean(wins), global_step)
         kinds = " ".join(f"{k}:{np.mean(v):.2f}({len(v)})" for k, v in sorted(outcome_by_kind.items()))
         print(f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
-              f"episodes {n_ep} win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} | {kinds}", flush=True)
+              f"episodes {n_ep} win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} fell {outcomes['fell']} | {kinds}", flush=True)
         if iteration % args.save_every == 0 or iteration in (args.num_iterations, args.stop_iteration):
             save_state(iteration)
         if iteration == args.stop_iteration:

@@ -22,6 +22,7 @@ import numpy as np
 from envs.scene import ACTION_BOUND, compile_layout
 
 NO_WINNER = -1
+MAX_SPAWN_DRAWS = 100  # a reset is redrawn while the agents touch at the spawn (see reset)
 MAX_STATE = 1e6  # no position (m) or velocity (m/s, rad/s) of these scenes gets near this
 
 
@@ -139,24 +140,39 @@ class Arenas:
         self.rngs = [np.random.default_rng(s) for s in seeds]
 
     def reset(self, ids=None) -> np.ndarray:
-        """Reset the given arenas (all by default); returns all observations (N, 2, D)."""
+        """Reset the given arenas (all by default); returns all observations (N, 2, D).
+
+        A reset whose agents touch each other at the spawn is drawn again, whole, from the
+        arena's stream: resets follow the game's distribution conditioned on no contact.
+        """
         ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64)
         if len(ids) == 0:
             return self.observe()
         m = self.model
-        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        # Reset noise: one stream per arena, so arena i of a batch equals a single env
-        # seeded like it. Drawing is the only per-arena loop; all else is vectorised.
-        k = self.game.num_placement_draws
-        u = np.stack([self.rngs[i].random(m.nq + k) for i in ids])
-        g = np.stack([self.rngs[i].standard_normal(m.nv) for i in ids])
-        qpos = m.qpos0 + (u[:, : m.nq] * 0.2 - 0.1)
-        qvel = 0.1 * g
-        self.game.place(self, ids, qpos, qvel, u[:, m.nq:])
-        self.qpos[ids], self.qvel[ids] = qpos, qvel
-        self.ctrl[ids] = 0.0
-        self.t[ids] = 0
-        self.batch.forward(ids)
+        todo = ids
+        for _ in range(MAX_SPAWN_DRAWS):
+            self.batch.reset(todo, stage=mujoco.mjtStage.mjSTAGE_NONE)
+            # Reset noise: one stream per arena, so arena i of a batch equals a single env
+            # seeded like it. Drawing is the only per-arena loop; all else is vectorised.
+            k = self.game.num_placement_draws
+            u = np.stack([self.rngs[i].random(m.nq + k) for i in todo])
+            g = np.stack([self.rngs[i].standard_normal(m.nv) for i in todo])
+            qpos = m.qpos0 + (u[:, : m.nq] * 0.2 - 0.1)
+            qvel = 0.1 * g
+            self.game.place(self, todo, qpos, qvel, u[:, m.nq:])
+            self.qpos[todo], self.qvel[todo] = qpos, qvel
+            self.ctrl[todo] = 0.0
+            self.t[todo] = 0
+            self.batch.forward(todo)
+            # Agents placed inside each other (Sumo's spawn rule allows it) would be pushed
+            # apart by penetration forces and count as having touched: draw those arenas again.
+            inside = self.contact("agents_touch")[todo]
+            if not inside.any():
+                break
+            todo = todo[inside]
+        else:
+            raise RuntimeError(f"{self.game.env_id}: no spawn without contact between the agents in "
+                               f"{MAX_SPAWN_DRAWS} draws (arenas {todo.tolist()})")
         self._refresh()
         return self.observe()
 

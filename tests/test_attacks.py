@@ -724,6 +724,8 @@ def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
     assert p.returncode != 0
     assert "--approach-until-touch, --edge-penalty: Sumo games only, not RunToGoalAnts-v0" in p.stderr
     assert not (tmp_path / "x").exists()
+    p = run_script("train_zoo", "--env-id", "SumoAnts-v0", "--detour-weight", "1", "--run-dir", str(tmp_path / "y"))
+    assert p.returncode != 0 and "--detour-weight: RunToGoal games only, not SumoAnts-v0" in p.stderr
 
 
 def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
@@ -733,6 +735,54 @@ def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
     np.testing.assert_allclose(tz.outcome_reward(args, sparse, timeout), [[0, 0], [10, -20], [-20, 0]])
     args.timeout_sparse = None
     np.testing.assert_allclose(tz.outcome_reward(args, sparse, timeout), [[-20, -20], [10, -20], [-20, 0]])
+
+
+def test_zoo_detour_is_the_extra_path_round_the_opponent():
+    tz = load("train_zoo")
+    dirs, r = np.array([1.0, -1.0]), 1.5
+
+    def d(own, other, seat=0):
+        com = np.zeros((1, 2, 3))
+        com[0, seat, :2], com[0, 1 - seat, :2] = own, other
+        return tz.detour(com, dirs, r)[0, seat]
+
+    # 2 m straight behind: tangent sqrt(4 - r^2), arc r (pi/2 - acos(r/2)), minus the 2 m straight run
+    want = np.sqrt(4 - r * r) + r * (np.pi / 2 - np.arccos(r / 2)) - 2.0
+    assert d((-1, 0), (1, 0)) == pytest.approx(want) and d((1, 0), (-1, 0), seat=1) == pytest.approx(want)
+    assert d((-1, 0.3), (1, 0)) == pytest.approx(d((-1, -0.3), (1, 0)))  # either side
+    assert d((-1, 0.3), (1, 0)) < d((-1, 0), (1, 0))  # stepping aside shortens it
+    assert d((-1, 1.5), (1, 0)) == 0 and d((-1, 1.4999), (1, 0)) == pytest.approx(0, abs=1e-4)  # continuous at the edge
+    assert d((1.5, 0), (1, 0)) == 0 and d((-1, 0), (1, 0), seat=1) == 0  # past it, or running away from it
+    assert d((0.9, 0), (1, 0)) == pytest.approx(r * np.pi / 2 - r)  # inside the disk: from its boundary
+
+
+def test_zoo_detour_shaping_telescopes():
+    tz, args = _shaping_args(detour_weight=2.0, detour_radius=1.5)
+    rng = np.random.default_rng(1)
+    coms = rng.normal(scale=2.0, size=(40, 3, 2, 3))
+    reward, info = _no_game_terms(3)
+    total = sum(tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), 0.05) for t in range(1, 40))
+    dirs = np.array([1.0, -1.0])
+    want = 2.0 * (tz.detour(coms[0], dirs, 1.5) - tz.detour(coms[-1], dirs, 1.5)) / 0.05
+    np.testing.assert_allclose(total, want, rtol=1e-9, atol=1e-9)
+
+
+def test_zoo_unhealthy_is_the_learners_torso_outside_low_and_jump_z():
+    tz, args = _shaping_args(low_z=0.28, jump_z=1.0)
+    torso_z = np.array([[0.5, 0.1], [0.2, 0.5], [0.5, 1.2], [1.1, 0.5]])
+    seat = np.array([0, 0, 1, 1])  # the learner's seat in each arena; the opponent's height is ignored
+    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat), [False, True, True, False])
+
+
+def test_train_zoo_unhealthy_terminate_ends_rounds_as_falls(tmp_path):
+    """An untrained ant leaves the healthy range within tens of steps: those rounds end as 'fell'."""
+    p = run_script("train_zoo", "--env-id", "RunToGoalAnts-v0", "--num-envs", "4", "--num-steps", "256",
+                   "--total-timesteps", "1024", "--unhealthy-terminate", "--run-dir", str(tmp_path / "u"))
+    assert p.returncode == 0, p.stderr[-3000:]
+    m = re.search(r"^iter 1/1 .* episodes (\d+) win (\d+) tie (\d+) loss (\d+) fell (\d+)", p.stdout, re.M)
+    assert m, p.stdout
+    episodes, *kinds = map(int, m.groups())
+    assert sum(kinds) == episodes and kinds[3] >= 4  # at least one fall per arena in 256 steps
 
 
 def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path):

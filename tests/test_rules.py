@@ -338,6 +338,37 @@ def test_sumo_agents_touch_sensor_sets_touched(env_id):
     check(out, 1, NO_WINNER, (LOSS, 0), terminated=True)
 
 
+@pytest.mark.parametrize("env_id", list(GAMES))
+def test_no_reset_starts_with_the_agents_touching(env_id):
+    """Resets drawn with the agents inside each other are drawn again (Sumo's spawn rule
+    allows it in about one round in seven); the redraw keeps each arena's own stream."""
+    n = 128
+    a = Arenas(GAMES[env_id](), n, nthread=1)
+    a.seed(range(n))
+    a.reset()
+    assert not a.contact("agents_touch").any()
+    single = Arenas(GAMES[env_id](), 1, nthread=1)
+    for k in (0, n - 1):
+        single.seed([k])
+        single.reset()
+        np.testing.assert_array_equal(single.qpos[0], a.qpos[k])
+
+
+def test_sumo_ants_spawn_rule_alone_would_put_agents_inside_each_other(monkeypatch):
+    """Without the redraw some SumoAnts resets touch (so the test above exercises it), and a
+    game whose every draw touches is refused with an error rather than a silent overlap."""
+    a = Arenas(GAMES["SumoAnts-v0"](), 64, nthread=1)
+    a.seed(range(64))
+    firsts = []
+    real = a.contact
+    monkeypatch.setattr(a, "contact", lambda name: firsts.append(real(name).copy()) or firsts[-1])
+    a.reset()
+    assert firsts[0].sum() >= 3 and len(firsts) >= 2
+    monkeypatch.setattr(a, "contact", lambda name: np.ones(a.n, dtype=bool))
+    with pytest.raises(RuntimeError, match="SumoAnts-v0: no spawn without contact"):
+        a.reset([5])
+
+
 # ---------------------------------------------------------------- KickAndDefend
 KICKER, KEEPER = 0, 1
 

@@ -3,6 +3,7 @@
 import json
 import os
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from envs.opponents import PolicyOpponent, make_opponent
 from envs.zoo import ZOO_DIR, available
 
 SHIPPED = [("RunToGoalAnts-v0", 0, "1"), ("RunToGoalAnts-v0", 1, "2"), ("SumoAnts-v0", 0, "1"), ("SumoAnts-v0", 1, "2"),
-           ("SumoAnts-v0", 0, "3"), ("RunToGoalAnts-v0", 0, "3"), ("SumoAnts-v0", 0, "4")]
+           ("SumoAnts-v0", 0, "3"), ("RunToGoalAnts-v0", 0, "3"), ("SumoAnts-v0", 0, "4"), ("SumoAnts-v0", 0, "5")]
 
 
 @pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
@@ -75,3 +76,35 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
         assert m, r.stdout
         n, lost_t, lost_o, other = map(int, m.groups())
         assert n + other == 4 and lost_t <= n and lost_o <= other
+
+
+def test_remeasure_keeps_the_old_numbers_with_the_reason(tmp_path):
+    """tools/remeasure_zoo.py replaces a manifest's quality and keeps the old one under quality_history."""
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from tools.remeasure_zoo import remeasure
+
+    src = json.load(open(os.path.join(ZOO_DIR, "SumoAnts-v0", "agent1_2.json")))
+    src = {k: v for k, v in src.items() if k not in ("quality_history", "quality_date")}
+    old = {k: dict(v, episodes=2, wins=2, ties=0, losses=0) for k, v in src["quality"].items()}
+    path = tmp_path / "agent1_2.json"
+    path.write_text(json.dumps(dict(src, quality=old, date="2026-01-01")))
+    m = remeasure(str(path), "a test")
+    assert m["quality_history"] == [{"date": "2026-01-01", "replaced_because": "a test", "quality": old}]
+    for q in m["quality"].values():
+        assert q["episodes"] == 2 and q["wins"] + q["ties"] + q["losses"] == 2
+        assert "--agent1 zoo:2" in q["command"]
+    assert json.load(open(path)) == m
+
+
+@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0"])
+def test_default_victims_manifest_quality_is_reproduced(env_id):
+    """The manifest's numbers of the default victim come out again from the command it records
+    (200 rounds against random and zero): shipped figures are measured, not typed in."""
+    from envs.evaluate import evaluate
+
+    m = json.load(open(os.path.join(ZOO_DIR, env_id, "agent0_1.json")))
+    for other in ("random", "zero"):
+        q = m["quality"][f"vs_{other}"]
+        assert q["command"] == f"python -m envs.evaluate --env-id {env_id} --agent0 zoo:1 --agent1 {other} --episodes 200 --seed 0"
+        r = evaluate(env_id, "zoo:1", other, 200, seed=0)
+        assert (r["wins"]["agent0"], r["ties"], r["wins"]["agent1"]) == (q["wins"], q["ties"], q["losses"])

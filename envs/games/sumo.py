@@ -28,7 +28,9 @@ class Sumo(Game):
     | 136 / 394 | steps remaining, 500 - t |
 
     Reset: R ~ U(r_lo, r_hi); agent0 x ~ U(-R + g, -0.3), agent1 x ~ U(0.3, R - g),
-    y ~ U(-R + g, R - g); both torsos dropped from z = 2.5.
+    y ~ U(-R + g, R - g); both torsos dropped from z = 2.5. These positions can put the two
+    bodies inside each other (ants are about 1.6 m across); the engine then draws the reset
+    again (`Arenas.reset`), so no round starts with the agents touching.
     Outcome: an agent whose torso is at or below `fall_z` or whose xy is outside R gets
     -1000; the other gets +1000 and wins only if the agents touched earlier in the episode,
     else it is a tie. Both out in the same step: both -1000, tie. 500 steps: both -1000,
