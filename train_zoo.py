@@ -131,6 +131,8 @@ class Args:
     """radius (m) of the disk around the opponent's centre of mass that --detour-weight's path goes round (two ants pass clear at about 1.6 m)"""
     unhealthy_terminate: bool = False
     """end the learner's round as a loss (-1000 for it) at the first step its torso leaves [--low-z, --jump-z], as gymnasium's Ant ends an episode outside its healthy z range: a training rule only, the game's own rules are unchanged (RunToGoal ants: a victim that never dips below the 'down' height, so a fallen opponent cannot turn the round into a tie, and never hops over the opponent)"""
+    min_up: float = -1.0
+    """with --unhealthy-terminate, the round also ends when the learner's torso tilts so far that the z component of its up axis falls below this (0.5: 60 degrees; -1: never). A flipped ant lies on its back with its torso just under the 'down' height and cannot get up"""
     edge_penalty: float = 0.0
     """Sumo only: dense penalty per step while an agent is within --edge-margin of the ring's edge (a step outside loses)"""
     edge_margin: float = 0.5
@@ -258,10 +260,13 @@ def outcome_reward(args, sparse, timeout=None):
     return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
 
 
-def unhealthy(args, torso_z, seat):
-    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z]."""
-    z = torso_z[np.arange(len(seat)), seat]
-    return (z < args.low_z) | (z > args.jump_z)
+def unhealthy(args, torso_z, seat, up=None):
+    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z],
+    or (up (N, 2): z component of each torso's up axis) tilted past --min-up."""
+    k = np.arange(len(seat))
+    z = torso_z[k, seat]
+    out = (z < args.low_z) | (z > args.jump_z)
+    return out if up is None else out | (up[k, seat] < args.min_up)
 
 
 def export_policy(agent, obs_rms, hidden) -> Policy:
@@ -485,7 +490,7 @@ if __name__ == "__main__":
             sparse = info["reward_sparse"]
             fell = np.zeros(args.num_envs, dtype=bool)
             if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it
-                fell = unhealthy(args, arenas.torso_z, seat) & ~(terminated | truncated)
+                fell = unhealthy(args, arenas.torso_z, seat, arenas.root_xmat[:, :, 8]) & ~(terminated | truncated)
                 sparse = sparse.copy()
                 sparse[fell, seat[fell]] = -SPARSE
                 terminated = terminated | fell

@@ -772,6 +772,10 @@ def test_zoo_unhealthy_is_the_learners_torso_outside_low_and_jump_z():
     torso_z = np.array([[0.5, 0.1], [0.2, 0.5], [0.5, 1.2], [1.1, 0.5]])
     seat = np.array([0, 0, 1, 1])  # the learner's seat in each arena; the opponent's height is ignored
     np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat), [False, True, True, False])
+    up = np.array([[0.2, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, -0.9]])  # arena 0's learner tilted, arena 3's flipped
+    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat, up), [False, True, True, False])  # --min-up -1: off
+    args.min_up = 0.5
+    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat, up), [True, True, True, True])
 
 
 def test_train_zoo_unhealthy_terminate_ends_rounds_as_falls(tmp_path):
