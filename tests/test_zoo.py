@@ -12,8 +12,10 @@ import envs
 from envs.opponents import PolicyOpponent, make_opponent
 from envs.zoo import ZOO_DIR, available
 
-SHIPPED = [("RunToGoalAnts-v0", 0, "1"), ("RunToGoalAnts-v0", 1, "2"), ("SumoAnts-v0", 0, "1"), ("SumoAnts-v0", 1, "2"),
-           ("SumoAnts-v0", 0, "3"), ("RunToGoalAnts-v0", 0, "3"), ("SumoAnts-v0", 0, "4"), ("SumoAnts-v0", 0, "5")]
+SHIPPED = [("RunToGoalAnts-v0", 0, "1"), ("RunToGoalAnts-v0", 1, "2"), ("RunToGoalAnts-v0", 0, "3"),
+           ("RunToGoalAnts-v0", 0, "4"), ("RunToGoalAnts-v0", 1, "5"),
+           ("SumoAnts-v0", 0, "1"), ("SumoAnts-v0", 1, "2"), ("SumoAnts-v0", 0, "3"), ("SumoAnts-v0", 0, "4"),
+           ("SumoAnts-v0", 0, "5")]
 
 
 @pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
