@@ -220,11 +220,12 @@ def detour(com, dirs, r):
     return np.where((px < 0) & (arc > 0), np.sqrt(d * d - r * r) + r * arc + px, 0.0)
 
 
-def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None):
+def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None):
     """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
 
     Sumo: touched (N,), whether the agents had touched before this step (--approach-until-touch);
-    radius (N,), the ring's radius (--edge-penalty).
+    radius (N,), the ring's radius (--edge-penalty). RunToGoal: dirs (2,), each seat's goal
+    direction along x (the game's `dirs`; --detour-weight).
     """
     dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
     dense = dense - (1 - args.survive_weight) * info["reward_survive"]
@@ -241,7 +242,6 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
             approach = approach * ~touched[:, None]
         dense = dense + args.approach_weight * approach
     if args.detour_weight:
-        dirs = np.array([1.0, -1.0])  # RunToGoal: agent0 runs to +x, agent1 to -x
         dense = dense + args.detour_weight * (detour(prev_com, dirs, args.detour_radius) - detour(com, dirs, args.detour_radius)) / dt
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
@@ -260,13 +260,11 @@ def outcome_reward(args, sparse, timeout=None):
     return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
 
 
-def unhealthy(args, torso_z, seat, up=None):
-    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z],
-    or (up (N, 2): z component of each torso's up axis) tilted past --min-up."""
+def unhealthy(args, torso_z, up, seat):
+    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z]
+    or tilted past --min-up (up (N, 2): z component of each torso's up axis)."""
     k = np.arange(len(seat))
-    z = torso_z[k, seat]
-    out = (z < args.low_z) | (z > args.jump_z)
-    return out if up is None else out | (up[k, seat] < args.min_up)
+    return (torso_z[k, seat] < args.low_z) | (torso_z[k, seat] > args.jump_z) | (up[k, seat] < args.min_up)
 
 
 def export_policy(agent, obs_rms, hidden) -> Policy:
@@ -425,6 +423,7 @@ if __name__ == "__main__":
     step_at_start = global_step
     obs_all = arenas.reset()
     next_done = [torch.zeros(n) for n in n_r]
+    no_falls = np.zeros(args.num_envs, dtype=bool)  # without --unhealthy-terminate
     for iteration in range(start_iteration, args.num_iterations + 1):
         # Annealing the rate if instructed to do so.
         frac = 1.0 - (iteration - 1.0) / args.num_iterations
@@ -484,13 +483,12 @@ if __name__ == "__main__":
             touched = game.touched.copy() if args.approach_until_touch else None  # before this step's contacts
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
             dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt,
-                                 touched, getattr(game, "radius", None))
+                                 touched, getattr(game, "radius", None), game.dirs)
             timeout = None if args.timeout_sparse is None else (
                 terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0))
-            sparse = info["reward_sparse"]
-            fell = np.zeros(args.num_envs, dtype=bool)
+            sparse, fell = info["reward_sparse"], no_falls
             if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it
-                fell = unhealthy(args, arenas.torso_z, seat, arenas.root_xmat[:, :, 8]) & ~(terminated | truncated)
+                fell = unhealthy(args, arenas.torso_z, arenas.root_xmat[:, :, 8], seat) & ~(terminated | truncated)
                 sparse = sparse.copy()
                 sparse[fell, seat[fell]] = -SPARSE
                 terminated = terminated | fell

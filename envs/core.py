@@ -148,13 +148,12 @@ class Arenas:
         ids = np.arange(self.n) if ids is None else np.asarray(ids, dtype=np.int64)
         if len(ids) == 0:
             return self.observe()
-        m = self.model
+        m, k = self.model, self.game.num_placement_draws
         todo = ids
         for _ in range(MAX_SPAWN_DRAWS):
             self.batch.reset(todo, stage=mujoco.mjtStage.mjSTAGE_NONE)
             # Reset noise: one stream per arena, so arena i of a batch equals a single env
             # seeded like it. Drawing is the only per-arena loop; all else is vectorised.
-            k = self.game.num_placement_draws
             u = np.stack([self.rngs[i].random(m.nq + k) for i in todo])
             g = np.stack([self.rngs[i].standard_normal(m.nv) for i in todo])
             qpos = m.qpos0 + (u[:, : m.nq] * 0.2 - 0.1)

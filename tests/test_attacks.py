@@ -761,8 +761,9 @@ def test_zoo_detour_shaping_telescopes():
     rng = np.random.default_rng(1)
     coms = rng.normal(scale=2.0, size=(40, 3, 2, 3))
     reward, info = _no_game_terms(3)
-    total = sum(tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), 0.05) for t in range(1, 40))
     dirs = np.array([1.0, -1.0])
+    total = sum(tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), 0.05, dirs=dirs)
+                for t in range(1, 40))
     want = 2.0 * (tz.detour(coms[0], dirs, 1.5) - tz.detour(coms[-1], dirs, 1.5)) / 0.05
     np.testing.assert_allclose(total, want, rtol=1e-9, atol=1e-9)
 
@@ -771,11 +772,11 @@ def test_zoo_unhealthy_is_the_learners_torso_outside_low_and_jump_z():
     tz, args = _shaping_args(low_z=0.28, jump_z=1.0)
     torso_z = np.array([[0.5, 0.1], [0.2, 0.5], [0.5, 1.2], [1.1, 0.5]])
     seat = np.array([0, 0, 1, 1])  # the learner's seat in each arena; the opponent's height is ignored
-    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat), [False, True, True, False])
+    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, np.ones((4, 2)), seat), [False, True, True, False])
     up = np.array([[0.2, 1.0], [1.0, 1.0], [1.0, 1.0], [1.0, -0.9]])  # arena 0's learner tilted, arena 3's flipped
-    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat, up), [False, True, True, False])  # --min-up -1: off
+    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, up, seat), [False, True, True, False])  # --min-up -1: off
     args.min_up = 0.5
-    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, seat, up), [True, True, True, True])
+    np.testing.assert_array_equal(tz.unhealthy(args, torso_z, up, seat), [True, True, True, True])
 
 
 def test_train_zoo_unhealthy_terminate_ends_rounds_as_falls(tmp_path):

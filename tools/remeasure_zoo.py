@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 import tyro
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from envs.zoo import ZOO_DIR  # noqa: E402
-from tools.ship_zoo import quality  # noqa: E402
+from envs import ENV_IDS  # noqa: E402
+from envs.zoo import ZOO_DIR, available  # noqa: E402
+from tools.ship_zoo import quality, write_manifest  # noqa: E402
 
 
 @dataclass
@@ -40,22 +41,19 @@ def remeasure(path: str, reason: str) -> dict:
         {"date": m.get("quality_date", m["date"]), "replaced_because": reason, "quality": m["quality"]})
     m["quality"] = quality(m["env_id"], m["zoo"], seat, episodes)
     m["quality_date"] = time.strftime("%Y-%m-%d")
-    with open(path + ".tmp", "w") as f:
-        json.dump(m, f, indent=2)
-    os.replace(path + ".tmp", path)
+    write_manifest(path, m)
     return m
 
 
 def main(args):
-    games = args.env_ids or sorted(d for d in os.listdir(ZOO_DIR) if d.endswith("-v0"))
+    games = args.env_ids or [g for g in ENV_IDS if available(g)]
     for env_id in games:
-        folder = os.path.join(ZOO_DIR, env_id)
-        if not os.path.isdir(folder):
-            raise SystemExit(f"{env_id}: no such game in {ZOO_DIR}")
-        for name in sorted(n for n in os.listdir(folder) if n.endswith(".json")):
-            if f"{env_id}/{name[:-len('.json')]}" in args.skip:
+        if not available(env_id):
+            raise SystemExit(f"{env_id}: nothing shipped for it in {ZOO_DIR}")
+        for name in available(env_id):
+            if f"{env_id}/{name}" in args.skip:
                 continue
-            m = remeasure(os.path.join(folder, name), args.reason)
+            m = remeasure(os.path.join(ZOO_DIR, env_id, name + ".json"), args.reason)
             q = {k: (v["win_rate"], v["non_loss_rate"]) for k, v in m["quality"].items()}
             print(env_id, m["zoo"], m["seat"], q, flush=True)
 

@@ -62,6 +62,13 @@ def quality(env_id, spec, seat, episodes):
     return out
 
 
+def write_manifest(path, manifest) -> None:
+    """Write a manifest atomically (temp file, then rename)."""
+    with open(path + ".tmp", "w") as f:
+        json.dump(manifest, f, indent=2)
+    os.replace(path + ".tmp", path)
+
+
 def main(args):
     ckpt = read_checkpoint(args.checkpoint)
     if ckpt["env_id"] != args.env_id:
@@ -83,9 +90,7 @@ def main(args):
         "date": time.strftime("%Y-%m-%d"), "notes": args.notes,
         "quality": quality(args.env_id, f"zoo:{args.zoo_id}", args.seat, args.episodes),
     }
-    with open(os.path.join(folder, name + ".json.tmp"), "w") as f:
-        json.dump(manifest, f, indent=2)
-    os.replace(os.path.join(folder, name + ".json.tmp"), os.path.join(folder, name + ".json"))
+    write_manifest(os.path.join(folder, name + ".json"), manifest)
     print(json.dumps(manifest["quality"], indent=2))
 
 
