@@ -98,7 +98,7 @@ class Args:
     loss_scale: float = 1.0
     """multiplier of negative outcome rewards (losses; Sumo's timeout): above 1, a risk-averse learner that would rather tie than gamble (the victims' bars ask for non-losses)"""
     timeout_sparse: float | None = None
-    """outcome reward of both seats in a round that ends at the step limit with no winner, replacing the game's (Sumo: -1000 each, as for a loss); None keeps the game's. 0 makes a timeout the tie it is for the non-loss rate, so the learner need not gamble late in a round"""
+    """outcome reward of both seats in a round that ends at the step limit with no winner, replacing the game's (Sumo: -1000 each, as for a loss); None keeps the game's. 0 makes a timeout the tie it is for the non-loss rate, so the learner need not gamble late in a round. RunToGoal truncates at its limit (bootstrapped, so a learner stuck until then is never scored): set, the limit becomes a terminal state with this outcome, e.g. -1000 to count a stuck round as a loss"""
     dense_anneal_frac: float = 0.5
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
     dense_floor: float = 0.0
@@ -133,6 +133,8 @@ class Args:
     """end the learner's round as a loss (-1000 for it) at the first step its torso leaves [--low-z, --jump-z], as gymnasium's Ant ends an episode outside its healthy z range: a training rule only, the game's own rules are unchanged (RunToGoal ants: a victim that never dips below the 'down' height, so a fallen opponent cannot turn the round into a tie, and never hops over the opponent)"""
     min_up: float = -1.0
     """with --unhealthy-terminate, the round also ends when the learner's torso tilts so far that the z component of its up axis falls below this (0.5: 60 degrees; -1: never). A flipped ant lies on its back with its torso just under the 'down' height and cannot get up"""
+    touch_penalty: float = 0.0
+    """RunToGoal only: dense penalty per step while the two agents touch (a victim that runs into a standing opponent pushes it along ahead of itself, paid by the forward term, instead of going round it)"""
     edge_penalty: float = 0.0
     """Sumo only: dense penalty per step while an agent is within --edge-margin of the ring's edge (a step outside loses)"""
     edge_margin: float = 0.5
@@ -220,12 +222,13 @@ def detour(com, dirs, r):
     return np.where((px < 0) & (arc > 0), np.sqrt(d * d - r * r) + r * arc + px, 0.0)
 
 
-def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None):
+def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None):
     """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
 
     Sumo: touched (N,), whether the agents had touched before this step (--approach-until-touch);
     radius (N,), the ring's radius (--edge-penalty). RunToGoal: dirs (2,), each seat's goal
-    direction along x (the game's `dirs`; --detour-weight).
+    direction along x (the game's `dirs`; --detour-weight); touching (N,), whether the agents
+    touch at this step (--touch-penalty).
     """
     dense = reward - info["reward_sparse"] - (1 - args.ctrl_weight) * info["reward_ctrl"]
     dense = dense - (1 - args.survive_weight) * info["reward_survive"]
@@ -243,6 +246,8 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
         dense = dense + args.approach_weight * approach
     if args.detour_weight:
         dense = dense + args.detour_weight * (detour(prev_com, dirs, args.detour_radius) - detour(com, dirs, args.detour_radius)) / dt
+    if args.touch_penalty:
+        dense = dense - args.touch_penalty * touching[:, None]
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     if args.low_penalty:
@@ -258,6 +263,15 @@ def outcome_reward(args, sparse, timeout=None):
     if args.timeout_sparse is not None and timeout is not None:
         sparse = np.where(timeout[:, None], args.timeout_sparse, sparse)
     return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
+
+
+def step_limit(args, terminated, truncated, winner, unstable, t, max_steps):
+    """With --timeout-sparse: the (N,) rounds that reach the step limit with no winner (not blow-ups),
+    made terminal where the game truncates them. Returns (terminated, truncated, timeout or None)."""
+    if args.timeout_sparse is None:
+        return terminated, truncated, None
+    timeout = (terminated | truncated) & (t >= max_steps) & (winner < 0) & ~unstable
+    return terminated | timeout, truncated & ~timeout, timeout
 
 
 def unhealthy(args, torso_z, up, seat):
@@ -286,8 +300,9 @@ if __name__ == "__main__":
                                  ("--edge-penalty", args.edge_penalty)) if on]
     if sumo_only and not args.env_id.startswith("Sumo"):
         raise SystemExit(f"{', '.join(sumo_only)}: Sumo games only, not {args.env_id}")
-    if args.detour_weight and not args.env_id.startswith("RunToGoal"):
-        raise SystemExit(f"--detour-weight: RunToGoal games only, not {args.env_id}")
+    rtg_only = [f for f, on in (("--detour-weight", args.detour_weight), ("--touch-penalty", args.touch_penalty)) if on]
+    if rtg_only and not args.env_id.startswith("RunToGoal"):
+        raise SystemExit(f"{', '.join(rtg_only)}: RunToGoal games only, not {args.env_id}")
     symmetric = args.env_id in SYMMETRIC
     num_roles = 1 if symmetric else 2
     args.batch_size = int(args.num_envs * args.num_steps)
@@ -483,9 +498,10 @@ if __name__ == "__main__":
             touched = game.touched.copy() if args.approach_until_touch else None  # before this step's contacts
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
             dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt,
-                                 touched, getattr(game, "radius", None), game.dirs)
-            timeout = None if args.timeout_sparse is None else (
-                terminated & (arenas.t >= game.max_steps) & (info["winner"] < 0))
+                                 touched, getattr(game, "radius", None), game.dirs,
+                                 arenas.contact("agents_touch") if args.touch_penalty else None)
+            terminated, truncated, timeout = step_limit(args, terminated, truncated, info["winner"], info["unstable"],
+                                                        arenas.t, game.max_steps)
             sparse, fell = info["reward_sparse"], no_falls
             if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it
                 fell = unhealthy(args, arenas.torso_z, arenas.root_xmat[:, :, 8], seat) & ~(terminated | truncated)

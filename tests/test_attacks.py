@@ -724,8 +724,9 @@ def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
     assert p.returncode != 0
     assert "--approach-until-touch, --edge-penalty: Sumo games only, not RunToGoalAnts-v0" in p.stderr
     assert not (tmp_path / "x").exists()
-    p = run_script("train_zoo", "--env-id", "SumoAnts-v0", "--detour-weight", "1", "--run-dir", str(tmp_path / "y"))
-    assert p.returncode != 0 and "--detour-weight: RunToGoal games only, not SumoAnts-v0" in p.stderr
+    p = run_script("train_zoo", "--env-id", "SumoAnts-v0", "--detour-weight", "1", "--touch-penalty", "1",
+                   "--run-dir", str(tmp_path / "y"))
+    assert p.returncode != 0 and "--detour-weight, --touch-penalty: RunToGoal games only, not SumoAnts-v0" in p.stderr
 
 
 def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
@@ -735,6 +736,32 @@ def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():
     np.testing.assert_allclose(tz.outcome_reward(args, sparse, timeout), [[0, 0], [10, -20], [-20, 0]])
     args.timeout_sparse = None
     np.testing.assert_allclose(tz.outcome_reward(args, sparse, timeout), [[-20, -20], [10, -20], [-20, 0]])
+
+
+def test_zoo_touch_penalty_applies_to_both_seats_while_touching_only():
+    tz, args = _shaping_args(touch_penalty=0.5)
+    reward, info = _no_game_terms(3)
+    com = np.zeros((3, 2, 3))
+    touching = np.array([True, False, True])
+    dense = tz.dense_reward(args, reward, info, com, com, np.ones((3, 2)), 0.05, dirs=np.array([1.0, -1.0]), touching=touching)
+    np.testing.assert_allclose(dense, [[-0.5, -0.5], [0, 0], [-0.5, -0.5]])
+
+
+def test_zoo_step_limit_makes_runtogoals_truncation_terminal_with_timeout_sparse():
+    tz, args = _shaping_args(timeout_sparse=-1000.0)
+    # arenas: RunToGoal's limit (truncated), a win at the limit, a blow-up at the limit, Sumo's limit (terminated), mid-round
+    terminated = np.array([False, True, False, True, False])
+    truncated = np.array([True, False, True, False, False])
+    winner = np.array([-1, 0, -1, -1, -1])
+    unstable = np.array([False, False, True, False, False])
+    t = np.array([500, 500, 500, 500, 20])
+    term, trunc, timeout = tz.step_limit(args, terminated, truncated, winner, unstable, t, 500)
+    np.testing.assert_array_equal(timeout, [True, False, False, True, False])
+    np.testing.assert_array_equal(term, [True, True, False, True, False])
+    np.testing.assert_array_equal(trunc, [False, False, True, False, False])  # a blow-up stays bootstrapped
+    args.timeout_sparse = None  # the game's own rules: nothing changes
+    term, trunc, timeout = tz.step_limit(args, terminated, truncated, winner, unstable, t, 500)
+    assert timeout is None and term is terminated and trunc is truncated
 
 
 def test_zoo_detour_is_the_extra_path_round_the_opponent():
