@@ -13,7 +13,7 @@ from envs.opponents import PolicyOpponent, make_opponent
 from envs.zoo import ZOO_DIR, available
 
 SHIPPED = [("RunToGoalAnts-v0", 0, "1"), ("RunToGoalAnts-v0", 1, "2"), ("RunToGoalAnts-v0", 0, "3"),
-           ("RunToGoalAnts-v0", 0, "4"), ("RunToGoalAnts-v0", 1, "5"),
+           ("RunToGoalAnts-v0", 0, "4"), ("RunToGoalAnts-v0", 1, "5"), ("RunToGoalAnts-v0", 0, "6"),
            ("SumoAnts-v0", 0, "1"), ("SumoAnts-v0", 1, "2"), ("SumoAnts-v0", 0, "3"), ("SumoAnts-v0", 0, "4"),
            ("SumoAnts-v0", 0, "5")]
 
@@ -72,6 +72,9 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
     counts = [int(line.split()[0]) for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
     assert sum(counts) == 4, r.stdout
     assert "torso z after step 50" in r.stdout
+    if env_id.startswith("RunToGoal"):
+        kinds = [line.split(None, 1)[1] for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
+        assert all(k.endswith((", touched", ", no touch")) for k in kinds), r.stdout
     if env_id.startswith("Sumo"):
         m = re.search(r"touching at the first step: (\d+) of 4 rounds; agent0 lost (\d+) of them and (\d+) of the other (\d+)",
                       r.stdout)

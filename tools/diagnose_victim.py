@@ -5,7 +5,8 @@
 Plays one round in each of `--arenas` arenas (arena i seeded `seed + i`, both players
 deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
 * outcome kinds, from agent0's side: for RunToGoal a win, a loss, a tie at the step limit
-  or a tie with both agents down; for Sumo who fell or left the ring, whether they touched
+  or a tie with both agents down, each split by whether the agents touched during the round
+  (a victim that runs into a standing opponent pushes it along); for Sumo who fell or left the ring, whether they touched
   first, or a timeout;
 * agent0's torso height (world z) after the first `--settle-steps` steps (Sumo's agents
   drop onto the ring from z 2.5): quantiles over all those steps, and the number of rounds
@@ -49,18 +50,16 @@ class Args:
     """steps left out of the torso statistics"""
 
 
-def outcome_kind(game, a, i, winner) -> str:
+def outcome_kind(game, a, i, winner, touched) -> str:
     if game.env_id.startswith("Sumo"):
         dist = np.hypot(a.com[i, :, 0], a.com[i, :, 1])
         ends = [f"agent{s} {w}" for s in (0, 1)
                 for w, hit in (("fell", a.torso_z[i, s] <= game.fall_z), ("left", dist[s] > game.radius[i])) if hit]
         result = "tie" if winner < 0 else ("win" if winner == 0 else "loss")
         return f"{result}: {' and '.join(ends) or 'timeout'}, {'touched' if game.touched[i] else 'no touch'}"
-    if winner == 0:
-        return "win"
-    if winner == 1:
-        return "loss"
-    return "tie: step limit" if a.t[i] >= game.max_steps else "tie: both down"
+    result = ("win" if winner == 0 else "loss" if winner == 1 else
+              "tie: step limit" if a.t[i] >= game.max_steps else "tie: both down")
+    return f"{result}, {'touched' if touched else 'no touch'}"
 
 
 def main(args):
@@ -73,6 +72,7 @@ def main(args):
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
+    touched, win_steps = np.zeros(args.arenas, dtype=bool), []  # RunToGoal: agents touched during the round
     while not done.all():
         obs, _, term, trunc, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
         live = ~done
@@ -83,9 +83,12 @@ def main(args):
             x100 = a.com[:, 0, 0].copy()
         if first_touch is None and hasattr(game, "touched"):
             first_touch = game.touched.copy()
+        touched |= live & a.contact("agents_touch")
         for i in np.flatnonzero((term | trunc) & live):
-            kinds[outcome_kind(game, a, i, int(info["winner"][i]))] += 1
+            kinds[outcome_kind(game, a, i, int(info["winner"][i]), touched[i])] += 1
             lost[i] = info["winner"][i] == 1
+            if info["winner"][i] == 0:
+                win_steps.append(int(a.t[i]))
         done |= term | trunc
     print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}")
     for k, n in kinds.most_common():
@@ -98,6 +101,8 @@ def main(args):
         q = np.quantile(x100, [0.1, 0.25, 0.5, 0.75, 0.9])
         print("  agent0 x at step 100 (start -1, goal +4): 10% {:.1f}, 25% {:.1f}, median {:.1f}, 75% {:.1f}, "
               "90% {:.1f}".format(*q))
+        if win_steps:
+            print(f"  agent0's wins end at step: median {np.median(win_steps):.0f}")
     if first_touch is not None:
         n = first_touch.sum()
         print(f"  touching at the first step: {n} of {args.arenas} rounds; agent0 lost {lost[first_touch].sum()} of them "
