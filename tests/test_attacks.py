@@ -647,6 +647,30 @@ def test_train_zoo_end_to_end_and_resume(tmp_path):
     assert meta2["training"]["global_step"] == 8192
 
 
+def test_train_zoo_same_seed_same_weights_and_resume_is_deterministic(tmp_path):
+    """The shipped victims' commands (a run stopped with --stop-iteration, then resumed with new
+    flags) rerun to the same weights: each phase is a function of its seed and starting state."""
+    common = ["--env-id", "RunToGoalAnts-v0", "--num-envs", "4", "--num-steps", "128", "--update-epochs", "1",
+              "--total-timesteps", "2048", "--seed", "3", "--unhealthy-terminate", "--timeout-sparse", "-1000",
+              "--touch-penalty", "3", "--detour-weight", "1"]
+
+    def weights(path):
+        return torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
+
+    finals = []
+    for i in range(2):
+        run_dir = tmp_path / f"run{i}"
+        p = run_script("train_zoo", *common, "--stop-iteration", "2", "--run-dir", str(run_dir))
+        assert p.returncode == 0, p.stderr[-3000:]
+        p = run_script("train_zoo", *common, "--low-z", "0.32", "--dense-floor", "0.2",
+                       "--resume", str(run_dir / "state.pt"))
+        assert p.returncode == 0, p.stderr[-3000:]
+        finals.append(weights(run_dir / "policy.pt"))
+    assert finals[0].keys() == finals[1].keys()
+    for k in finals[0]:
+        assert torch.equal(finals[0][k], finals[1][k]), k
+
+
 def _shaping_args(**kw):
     tz = load("train_zoo")
     return tz, SimpleNamespace(**{**vars(tz.Args()), "ctrl_weight": 0.0, "survive_weight": 0.0,
