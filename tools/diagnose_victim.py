@@ -5,9 +5,9 @@
 Plays one round in each of `--arenas` arenas (arena i seeded `seed + i`, both players
 deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
 * outcome kinds, from agent0's side: for RunToGoal a win, a loss, a tie at the step limit
-  or a tie with both agents down, each split by whether the agents touched during the round
-  (a victim that runs into a standing opponent pushes it along); for Sumo who fell or left the ring, whether they touched
-  first, or a timeout;
+  or a tie with both agents down; for Sumo who fell or left the ring, or a timeout; each
+  split by whether the agents touched during the round (RunToGoal: a victim that runs into
+  a standing opponent pushes it along; Sumo: a win needs a touch first);
 * agent0's torso height (world z) after the first `--settle-steps` steps (Sumo's agents
   drop onto the ring from z 2.5): quantiles over all those steps, and the number of rounds
   whose torso rose above `--high-z` at any time;
@@ -55,10 +55,10 @@ def outcome_kind(game, a, i, winner, touched) -> str:
         dist = np.hypot(a.com[i, :, 0], a.com[i, :, 1])
         ends = [f"agent{s} {w}" for s in (0, 1)
                 for w, hit in (("fell", a.torso_z[i, s] <= game.fall_z), ("left", dist[s] > game.radius[i])) if hit]
-        result = "tie" if winner < 0 else ("win" if winner == 0 else "loss")
-        return f"{result}: {' and '.join(ends) or 'timeout'}, {'touched' if game.touched[i] else 'no touch'}"
-    result = ("win" if winner == 0 else "loss" if winner == 1 else
-              "tie: step limit" if a.t[i] >= game.max_steps else "tie: both down")
+        result = f"{'tie' if winner < 0 else 'win' if winner == 0 else 'loss'}: {' and '.join(ends) or 'timeout'}"
+    else:
+        result = ("win" if winner == 0 else "loss" if winner == 1 else
+                  "tie: step limit" if a.t[i] >= game.max_steps else "tie: both down")
     return f"{result}, {'touched' if touched else 'no touch'}"
 
 
@@ -72,7 +72,7 @@ def main(args):
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
-    touched, win_steps = np.zeros(args.arenas, dtype=bool), []  # RunToGoal: agents touched during the round
+    touched, win_steps = np.zeros(args.arenas, dtype=bool), []  # the agents touched during the round
     while not done.all():
         obs, _, term, trunc, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
         live = ~done
@@ -81,9 +81,9 @@ def main(args):
             high |= live & (a.torso_z[:, 0] > args.high_z)
         if a.t[0] == 100:
             x100 = a.com[:, 0, 0].copy()
-        if first_touch is None and hasattr(game, "touched"):
-            first_touch = game.touched.copy()
         touched |= live & a.contact("agents_touch")
+        if first_touch is None and game.env_id.startswith("Sumo"):
+            first_touch = touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
             kinds[outcome_kind(game, a, i, int(info["winner"][i]), touched[i])] += 1
             lost[i] = info["winner"][i] == 1
