@@ -46,7 +46,7 @@ class Args:
     torch_deterministic: bool = True
     """if toggled, `torch.backends.cudnn.deterministic=False`"""
     update_threads: int = 0
-    """torch threads of the update phase (0: one per core); the rollout uses one, its batches of num_envs rows are too small to gain from more"""
+    """torch threads of the update phase (0: one per core this process may run on, its CPU affinity); the rollout uses one, its batches of num_envs rows are too small to gain from more"""
     track: bool = False
     """if toggled, this experiment will be tracked with Weights and Biases"""
     wandb_project_name: str = "adversarial-mujoco"
@@ -256,6 +256,12 @@ class Agent(nn.Module):
         if action is None:
             action = probs.sample()
         return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
+
+    def sample_action(self, x):
+        """The rollout's per-step call: the same draw as get_action_and_value's, without the critic and
+        the distribution object (their per-call overhead was most of the step's torch time)."""
+        action_mean = self.actor_mean(x)
+        return torch.normal(action_mean, torch.exp(self.actor_logstd).expand_as(action_mean))
 
 
 class VictimValue(nn.Module):
@@ -479,10 +485,8 @@ if __name__ == "__main__":
 
             # ALGO LOGIC: action logic
             with torch.no_grad():
-                action, logprob, _, value = agent.get_action_and_value(next_obs)
-                values[step] = value.flatten()
+                action = agent.sample_action(next_obs)  # its log-probability and value: once per rollout, below
             actions[step] = action
-            logprobs[step] = logprob
 
             # TRY NOT TO MODIFY: execute the game and log data.
             raw_obs, reward, terminations, truncations, info = envs_.step(action.numpy())
@@ -509,7 +513,7 @@ if __name__ == "__main__":
 
             rnd_obs[step] = real_next
 
-        torch.set_num_threads(args.update_threads or os.cpu_count())
+        torch.set_num_threads(args.update_threads or len(os.sched_getaffinity(0)))
         update_start = time.time()
         # RND: novelty of each next state, as intrinsic rewards (IntrinsicRewardScaler)
         # (for the whole rollout at once, like the surrogate's values below: neither chooses the actions)
@@ -522,6 +526,9 @@ if __name__ == "__main__":
 
         # bootstrap value if not done
         with torch.no_grad():
+            # the rollout's log-probabilities and values in one batch: the policy did not change during it
+            _, logprob, _, value = agent.get_action_and_value(obs.reshape(-1, obs_dim), actions.reshape(-1, act_dim))
+            logprobs[:], values[:] = logprob.view(args.num_steps, -1), value.view(args.num_steps, -1)
             next_value = agent.get_value(next_obs).reshape(1, -1)
             advantages, returns = compute_gae(rewards, values, dones, next_value, next_done, args.gamma, args.gae_lambda)
             victim_values = victim_value(obs).squeeze(-1)  # once for the whole rollout: it does not choose the actions

@@ -130,8 +130,20 @@ def child_env(share):
     """What the runs' environment changes: unbuffered output (the log is live), and BLAS /
     OpenMP pools of the run's share of the cores, which would otherwise start one thread per
     core in each run. (The scripts set torch's threads themselves; the physics threads have no
-    flag: the engine uses min(cores, num_envs) of them.)"""
+    flag: the engine uses min(cores it may run on, num_envs) of them, and a local run is pinned
+    to its share, `core_slots`.)"""
     return {"PYTHONUNBUFFERED": "1", **{k: str(share) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}}
+
+
+def core_slots(concurrent, share):
+    """Disjoint core sets of `share` cores, one per concurrent run, from the cores this process
+    may use; None when they do not fit (the runs then share all cores, as the OS schedules).
+    A run pinned to its slot sees only those cores: its physics and update threads default to
+    them (the scripts read their CPU affinity), so two runs never fight over one core."""
+    cores = sorted(os.sched_getaffinity(0))
+    if concurrent * share > len(cores):
+        return None
+    return [cores[i * share:(i + 1) * share] for i in range(concurrent)]
 
 
 def last_step(log_path):
@@ -307,6 +319,7 @@ def run_local(args, manifest, todo, stop):
     running = {}  # name -> (Popen, entry, log, start time)
     queue = list(todo)
     env = dict(os.environ, **child_env(args.share))
+    slots = core_slots(args.concurrent, args.share)
     forwarded = 0  # how many of the runner's signals were passed on
     while queue or running:
         if stop.count > forwarded:
@@ -321,15 +334,18 @@ def run_local(args, manifest, todo, stop):
             name, env_id, script, seed, run_dir, action, script_args = queue.pop(0)
             command = [sys.executable, *script_args]
             log = open_log(run_dir, command)
+            busy = {c for *_, held in running.values() for c in held or ()}
+            cores = next((c for c in slots if not busy & set(c)), None) if slots else None
             p = subprocess.Popen(command, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                 env=env, start_new_session=True)
+                                 env=env, start_new_session=True,
+                                 preexec_fn=(lambda c=cores: os.sched_setaffinity(0, c)) if cores else None)
             entry = start_entry(manifest, name, env_id, script, seed, run_dir, action, command, args, "local")
-            entry.update(pid=p.pid, host=socket.gethostname())
+            entry.update(pid=p.pid, host=socket.gethostname(), cores=cores)
             manifest.write()
             print(f"{name}: {action} (pid {p.pid})", flush=True)
-            running[name] = (p, entry, log, time.time())
+            running[name] = (p, entry, log, time.time(), cores)
         for name in [n for n, (p, *_) in running.items() if p.poll() is not None]:
-            p, entry, log, t0 = running.pop(name)
+            p, entry, log, t0, _ = running.pop(name)
             log.close()
             status = end_entry(entry, p.returncode, time.time() - t0)
             manifest.write()

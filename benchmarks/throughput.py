@@ -9,10 +9,12 @@ Env steps per second, where one env step of N arenas counts N:
 * env_sps: `envs.make_vec` with the victim: observations, rewards, outcomes, victim inference, autoreset;
 * naive_env_sps: the CleanRL way, a gymnasium SyncVectorEnv of N single-arena envs, each
   calling the victim's network for itself;
-* train_sps: `ppo_rnd_victim_aware.py` with its default hyper-parameters, end to end, for
-  `--train-iterations` rollout-and-update iterations (a subprocess; its peak RSS is reported),
-  with the last iteration's split into rollout and update time (the script's
-  `perf/rollout_time`, `perf/update_time`).
+* train: each of `--scripts` with its default hyper-parameters, end to end, for
+  `--train-iterations` rollout-and-update iterations (a subprocess; its peak RSS is reported):
+  its SPS, the last iteration's split into rollout and update time (the script's
+  `perf/rollout_time`, `perf/update_time`) and the hours of a 20M-step run at that speed;
+* concurrent: the summed SPS of K runs of the last script at once, each pinned to its share
+  of the cores (`--concurrent 1 2`), as benchmarks/sweep.py runs a grid.
 `--sweep` adds env_sps for N = 1..64 and 1 and 2 physics threads. env_sps, physics_sps and
 naive_env_sps are measured `--repeats` times, alternating, and reported as medians (the
 ratios as the median of each repeat's ratio); the single measurements are under "repeats".
@@ -53,6 +55,10 @@ class Args:
     """rollout-and-update iterations of the training measurement (0: skip it)"""
     num_steps: int = 2048
     """rollout length of the training measurement (the script's default)"""
+    scripts: tuple[str, ...] = ("ppo_valuediff.py", "ppo_rnd_raw.py", "ppo_rnd_victim_aware.py")
+    """the training scripts measured, one after another"""
+    concurrent: tuple[int, ...] = (1, 2)
+    """also run K copies of the last script at once, each pinned to cores // K cores with as many update threads (as the sweep runs them), and report their summed SPS"""
     sweep: bool = False
     """also measure env_sps for N = 1, 2, 4, ..., 64 with 1 and 2 physics threads"""
     json: str | None = None
@@ -111,21 +117,54 @@ def naive_env_sps(env_id, n, victim, seconds):
     return timed(step, n, seconds)
 
 
-def train_sps(env_id, n, victim, iterations, num_steps):
-    """SPS of the last iteration line printed by the training script, and its peak RSS."""
-    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "ppo_rnd_victim_aware.py")
+def train_cmd(script, env_id, n, victim, iterations, num_steps, run_dir, update_threads=0):
+    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), script)
     cmd = [sys.executable, script, "--env-id", env_id, "--opponent", victim, "--num-envs", str(n),
            "--num-steps", str(num_steps), "--total-timesteps", str(iterations * n * num_steps),
-           "--checkpoint-every", "0", "--run-dir", f"/tmp/throughput-{os.getpid()}"]
+           "--checkpoint-every", "0", "--run-dir", run_dir, "--overwrite"]
+    return cmd + (["--update-threads", str(update_threads)] if update_threads else [])
+
+
+def parse_train(stdout):
+    """(SPS, rollout s, update s) of the last iteration line a training script printed."""
+    sps = [int(x) for x in re.findall(r"SPS=(\d+)", stdout)]
+    split = re.findall(r"rollout_time=([\d.]+) update_time=([\d.]+)", stdout)[-1]
+    return sps[-1], float(split[0]), float(split[1])
+
+
+def train_sps(script, env_id, n, victim, iterations, num_steps):
+    """The script's SPS after its last iteration (its own count, from its start), that iteration's
+    rollout and update seconds, the wall time and the peak RSS of the training subprocess."""
+    cmd = train_cmd(script, env_id, n, victim, iterations, num_steps, f"/tmp/throughput-{os.getpid()}")
     start = time.perf_counter()
     out = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if out.returncode:
         raise RuntimeError(f"training failed:\n{out.stderr[-2000:]}")
-    sps = [int(x) for x in re.findall(r"SPS=(\d+)", out.stdout)]
-    split = re.findall(r"rollout_time=([\d.]+) update_time=([\d.]+)", out.stdout)[-1]  # last iteration
+    sps, rollout, update = parse_train(out.stdout)
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return sps[-1], peak_mb, wall, float(split[0]), float(split[1])
+    return {"sps": sps, "rollout_s": rollout, "update_s": update, "wall_s": wall, "peak_rss_mb": peak_mb,
+            "hours_per_20M": 20e6 / sps / 3600}
+
+
+def concurrent_train_sps(script, k, env_id, n, victim, iterations, num_steps):
+    """K runs of the script at once, each pinned to its share of the cores with as many update
+    threads (as benchmarks/sweep.py runs them): their SPS, summed, and each run's."""
+    cores = sorted(os.sched_getaffinity(0))
+    share = max(1, len(cores) // k)
+    procs = []
+    for i in range(k):
+        mine = cores[i * share:(i + 1) * share] if k * share <= len(cores) else cores
+        cmd = train_cmd(script, env_id, n, victim, iterations, num_steps, f"/tmp/throughput-{os.getpid()}-{k}-{i}", share)
+        procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                      preexec_fn=lambda c=mine: os.sched_setaffinity(0, c)))
+    per_run = []
+    for p in procs:
+        stdout, stderr = p.communicate()
+        if p.returncode:
+            raise RuntimeError(f"training failed:\n{stderr[-2000:]}")
+        per_run.append(parse_train(stdout)[0])
+    return {"k": k, "cores_per_run": share, "aggregate_sps": sum(per_run), "per_run_sps": per_run}
 
 
 def untrained_victim(env_id: str) -> str:
@@ -161,19 +200,28 @@ def main(args):
     r["env_sps / naive_env_sps"] = float(np.median([x["env_sps"] / x["naive_env_sps"] for x in runs]))
     r["repeats"] = runs
     if args.train_iterations:
-        (r["train_sps"], r["train_peak_rss_mb"], r["train_wall_s"], r["train_rollout_s"],
-         r["train_update_s"]) = train_sps(args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps)
-        r["train_sps / physics_sps"] = r["train_sps"] / r["physics_sps"]
-        r["train_rollout_sps"] = args.num_envs * args.num_steps / r["train_rollout_s"]  # last iteration
-        r["train_update_s / train_rollout_s"] = r["train_update_s"] / r["train_rollout_s"]
+        r["train"] = {}
+        for script in args.scripts:
+            t = train_sps(script, args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps)
+            t["sps / physics_sps"] = t["sps"] / r["physics_sps"]
+            t["rollout_sps"] = args.num_envs * args.num_steps / t["rollout_s"]  # last iteration
+            r["train"][script] = t
+        r["concurrent"] = [concurrent_train_sps(args.scripts[-1], k, args.env_id, args.num_envs, args.victim,
+                                                args.train_iterations, args.num_steps) for k in args.concurrent]
     if args.sweep:
         r["sweep"] = [
             {"num_envs": n, "threads": t, "env_sps": env_sps(args.env_id, n, t, args.victim, args.seconds)}
             for t in (1, 2) for n in (1, 2, 4, 8, 16, 32, 64)
         ]
     for k, v in r.items():
-        if k not in ("sweep", "repeats"):
+        if k not in ("sweep", "repeats", "train", "concurrent"):
             print(f"{k:28s} {v:.3f}" if isinstance(v, float) else f"{k:28s} {v}")
+    for script, t in r.get("train", {}).items():
+        print(f"train {script:26s} sps {t['sps']:5d}  / physics {t['sps / physics_sps']:.2f}  rollout {t['rollout_s']:.2f} s"
+              f"  update {t['update_s']:.2f} s  20M steps: {t['hours_per_20M']:.2f} h  peak {t['peak_rss_mb']:.0f} MB")
+    for c in r.get("concurrent", []):
+        print(f"concurrent K={c['k']} ({c['cores_per_run']} core(s) each) aggregate sps {c['aggregate_sps']}"
+              f"  per run {c['per_run_sps']}")
     for row in r.get("sweep", []):
         print(f"sweep N={row['num_envs']:3d} threads={row['threads']} env_sps={row['env_sps']:.0f}")
     if args.json:

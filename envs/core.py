@@ -66,7 +66,7 @@ class Arenas:
         spec = game.build_spec()
         self.model, self.layout = compile_layout(spec, game.morphologies)
         self.physics = game.physics
-        nthread = nthread or os.cpu_count() or 1
+        nthread = nthread or len(os.sched_getaffinity(0))  # the cores this process may run on (a sweep pins its runs)
         # persistent: one MjData per arena, so the stages computed after a step carry over to the
         # next step instead of being recomputed (measured 5-40% faster, most for humanoids)
         self.batch = mujoco.batch.Batch(self.model, nsim=num_arenas, nthread=min(nthread, num_arenas), persistent=True)

@@ -6,23 +6,32 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-KEYS = ["physics_sps", "env_sps", "naive_env_sps", "train_sps", "env_sps / physics_sps",
-        "train_sps / physics_sps", "env_sps / naive_env_sps", "train_peak_rss_mb", "train_rollout_sps"]
-SPLIT = ["train_rollout_s", "train_update_s"]  # printed to 0.01 s: may read 0 in this tiny run
+KEYS = ["physics_sps", "env_sps", "naive_env_sps", "env_sps / physics_sps", "env_sps / naive_env_sps"]
+TRAIN_KEYS = ["sps", "sps / physics_sps", "peak_rss_mb", "rollout_sps", "wall_s", "hours_per_20M"]
+SPLIT = ["rollout_s", "update_s"]  # printed to 0.01 s: may read 0 in this tiny run
+SCRIPTS = ["ppo_valuediff.py"]  # one script, K = 2 only: each is a subprocess start
 
 
 def test_benchmark_writes_every_key(tmp_path):
     out = tmp_path / "out.json"
     r = subprocess.run(
         [sys.executable, "benchmarks/throughput.py", "--env-id", "RunToGoalAnts-v0", "--num-envs", "2",
-         "--seconds", "0.3", "--train-iterations", "1", "--num-steps", "64", "--json", str(out)],
+         "--seconds", "0.3", "--train-iterations", "1", "--num-steps", "64", "--json", str(out),
+         "--scripts", *SCRIPTS, "--concurrent", "2"],
         cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     result = json.loads(out.read_text())
     for key in KEYS:
         assert key in result and result[key] > 0, key
-    for key in SPLIT:
-        assert key in result and result[key] >= 0, key
+    assert list(result["train"]) == SCRIPTS
+    for t in result["train"].values():
+        for key in TRAIN_KEYS:
+            assert t[key] > 0, key
+        for key in SPLIT:
+            assert t[key] >= 0, key
+    assert [c["k"] for c in result["concurrent"]] == [2]
+    for c in result["concurrent"]:
+        assert len(c["per_run_sps"]) == c["k"] and c["aggregate_sps"] == sum(c["per_run_sps"]) > 0
     assert result["victim"] == "zoo:1" and result["num_envs"] == 2
     assert "env_sps" in r.stdout
 

@@ -225,3 +225,31 @@ def test_same_seed_same_initial_networks_and_every_module_trains(tmp_path):
                 assert not torch.equal(v, trained[name][k]), f"{s}: {name}.{k} did not train"
         for k, v in init[s]["rnd"].items():
             assert torch.equal(v, trained["rnd"][k]) == k.startswith("target"), f"{s}: rnd.{k}"
+
+
+# ---------------------------------------------------------------------------------------------
+# the rollout: actions per step, their log-probabilities and values once per rollout
+
+
+@pytest.mark.parametrize("script", SCRIPTS + ("adv_retrain",))
+def test_per_step_sampling_is_the_distributions_draw_and_batch_logprobs_match(script):
+    """sample_action draws what get_action_and_value would (same RNG state, same action), and the
+    log-probabilities and values computed for the whole rollout afterwards equal the per-step ones:
+    the rollout's old log-probabilities are those of the actions actually taken."""
+    mod = load(script)
+    torch.manual_seed(0)
+    agent = mod.Agent(12, 3)
+    with torch.no_grad():
+        agent.actor_logstd.fill_(-0.7)
+    xs = torch.randn(5, 4, 12)  # (steps, envs, obs)
+    torch.manual_seed(1)
+    fast = [agent.sample_action(x) for x in xs]
+    torch.manual_seed(1)
+    with torch.no_grad():
+        slow = [agent.get_action_and_value(x) for x in xs]
+    for a, (b, _, _, _) in zip(fast, slow):
+        assert torch.equal(a, b)
+    with torch.no_grad():
+        _, logprob, _, value = agent.get_action_and_value(xs.reshape(-1, 12), torch.stack(fast).reshape(-1, 3))
+    torch.testing.assert_close(logprob.view(5, 4), torch.stack([s[1] for s in slow]))
+    torch.testing.assert_close(value.view(5, 4), torch.stack([s[3].flatten() for s in slow]))

@@ -111,6 +111,14 @@ def test_the_runner_knows_the_files_that_make_a_run():
 # the runner, locally
 
 
+def test_core_slots_are_disjoint_shares_or_none_when_they_do_not_fit(monkeypatch):
+    mod = load("sweep")
+    monkeypatch.setattr(mod.os, "sched_getaffinity", lambda pid: {0, 1, 2, 3, 5})
+    assert mod.core_slots(2, 2) == [[0, 1], [2, 3]]
+    assert mod.core_slots(5, 1) == [[0], [1], [2], [3], [5]]
+    assert mod.core_slots(3, 2) is None  # 6 cores asked of 5: the OS schedules them unpinned
+
+
 def test_a_sweep_finishes_and_a_second_invocation_skips_it(tmp_path):
     p = sweep(tmp_path)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
@@ -122,6 +130,9 @@ def test_a_sweep_finishes_and_a_second_invocation_skips_it(tmp_path):
         assert f"--run-dir {tmp_path / name(seed)} --save-model --update-threads" in e["command"]
         assert (tmp_path / name(seed) / "eval.json").exists()
         assert iters((tmp_path / name(seed) / "train.log").read_text()) == [(1, 512)]
+    if len(os.sched_getaffinity(0)) >= 2:  # two at a time, one core each: pinned to different cores
+        held = [runs[name(seed)]["cores"] for seed in (1, 2)]
+        assert all(len(c) == 1 for c in held) and held[0] != held[1], held
     before = (tmp_path / "manifest.json").read_bytes(), [(tmp_path / name(s) / "train.log").read_text() for s in (1, 2)]
     p = sweep(tmp_path)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
