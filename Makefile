@@ -2,10 +2,13 @@
 PY := .venv/bin/python
 VENV_STAMP := .venv/.installed
 
-$(VENV_STAMP): requirements.txt requirements-test.txt
+# Then the project itself, editable and without deps (the pinned files have them), so that
+# `python -m envs.evaluate` works from any directory.
+$(VENV_STAMP): requirements.txt requirements-test.txt pyproject.toml
 	python3 -m venv .venv
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements-test.txt
+	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(VENV_STAMP)
 
 .PHONY: venv test demo

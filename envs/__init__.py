@@ -5,42 +5,61 @@ Views:
 * `make_vec(env_id, num_envs, opponent=..., controlled="attacker")`: a gymnasium VectorEnv
   of N arenas for one side, the other seat played by a fixed opponent.
 * `make_single(env_id, opponent=...)`: the same for one arena, as a gymnasium Env.
+
+Importing `envs` also registers every game with gymnasium as `advmujoco/<env id>`
+(envs/registration.py).
 """
 
+from __future__ import annotations
+
 import os
+from typing import TYPE_CHECKING
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # headless offscreen rendering; must precede GL set-up
 
 from envs.games import GAMES  # noqa: E402
+from envs.registration import register_envs  # noqa: E402
+
+if TYPE_CHECKING:
+    from envs.games.base import Game
+    from envs.opponents import Opponent
+    from envs.parallel import TwoPlayerEnv
+    from envs.vector import ArenaEnv, ArenaVectorEnv
 
 ENV_IDS = tuple(GAMES)
 VICTIM_INDEX = {env_id: g.victim for env_id, g in GAMES.items()}
+register_envs(ENV_IDS)
 
 
-def game_class(env_id: str):
+def game_class(env_id: str) -> type[Game]:
     if env_id not in GAMES:
         raise ValueError(f"unknown env id {env_id!r}; valid ids: {', '.join(ENV_IDS)}")
     return GAMES[env_id]
 
 
-def make(env_id: str, render_mode=None, mask_victim_obs: bool = False):
+def make(env_id: str, render_mode: str | None = None, mask_victim_obs: bool = False, width: int = 640,
+         height: int = 480) -> TwoPlayerEnv:
     from envs.parallel import TwoPlayerEnv
 
-    return TwoPlayerEnv(env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs)
+    return TwoPlayerEnv(env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs, width=width,
+                        height=height)
 
 
-def make_vec(env_id: str, num_envs: int, opponent="zero", controlled: str = "attacker", seed=None,
-             mask_victim_obs: bool = False, render_mode=None, nthread=None):
+def make_vec(env_id: str, num_envs: int, opponent: str | Opponent = "zero", controlled: str = "attacker",
+             seed: int | None = None, mask_victim_obs: bool = False, render_mode: str | None = None,
+             nthread: int | None = None, width: int = 640, height: int = 480) -> ArenaVectorEnv:
     from envs.vector import ArenaVectorEnv
 
     return ArenaVectorEnv(env_id, num_envs, opponent=opponent, controlled=controlled, seed=seed,
-                          mask_victim_obs=mask_victim_obs, render_mode=render_mode, nthread=nthread)
+                          mask_victim_obs=mask_victim_obs, render_mode=render_mode, nthread=nthread,
+                          width=width, height=height)
 
 
-def make_single(env_id: str, opponent="zero", controlled: str = "attacker", mask_victim_obs: bool = False,
-                render_mode=None, seed=None):
+def make_single(env_id: str, opponent: str | Opponent = "zero", controlled: str = "attacker",
+                mask_victim_obs: bool = False, render_mode: str | None = None,
+                seed: int | None = None, width: int = 640, height: int = 480) -> ArenaEnv:
     from envs.vector import ArenaEnv
 
     return ArenaEnv(env_id, opponent=opponent, controlled=controlled, mask_victim_obs=mask_victim_obs,
-                    render_mode=render_mode, seed=seed)
+                    render_mode=render_mode, seed=seed, width=width, height=height)

@@ -2,6 +2,7 @@
 
     python -m envs.evaluate --env-id SumoAnts-v0 --agent0 random --agent1 zero --episodes 100 --seed 0 \
         [--json results.json] [--video out.mp4] [--mask-victim-obs] [--num-arenas 8]
+        [--video-width 640 --video-height 480] [--no-video-labels]
 
 Agents are opponent specs (`zero`, `random`, `zoo:<id>`, a checkpoint path; see
 `envs.opponents`); policies act deterministically (the Gaussian mean).
@@ -58,6 +59,12 @@ class Args:
     """if set, record the first episode(s) of arena 0 as mp4 to this path"""
     video_episodes: int = 1
     """how many episodes of arena 0 to record with --video"""
+    video_width: int = 640
+    """width in pixels of the --video frames"""
+    video_height: int = 480
+    """height in pixels of the --video frames"""
+    video_labels: bool = True
+    """label the --video frames: seats' colours and roles, running score, each round's outcome"""
     mask_victim_obs: bool = False
     """the victim sees its opponent frozen at the starting pose (Gleave et al.'s masked victim)"""
     num_arenas: int = 8
@@ -72,11 +79,12 @@ def _spec_name(agent) -> str:
     return getattr(agent, "spec", None) or type(agent).__name__
 
 
-class _Run:
+class Match:
     """Set-up of one evaluation (everything that can fail on bad input), then `play()`."""
 
     def __init__(self, env_id, agent0, agent1, episodes, seed, mask_victim_obs=False, num_arenas=8,
-                 video=None, video_episodes=1, progress=False):
+                 video=None, video_episodes=1, progress=False, video_width=640, video_height=480,
+                 video_labels=True):
         game = game_class(env_id)()  # ValueError listing the valid ids
         if episodes < 1:
             raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -85,12 +93,15 @@ class _Run:
         if video is not None:
             if video_episodes < 1:
                 raise ValueError(f"video_episodes must be >= 1, got {video_episodes}")
+            if video_width < 1 or video_height < 1:
+                raise ValueError(f"video size must be positive, got {video_width}x{video_height}")
             folder = os.path.dirname(os.path.abspath(video))
             if not os.path.isdir(folder):
                 raise ValueError(f"cannot write video {video!r}: no folder {folder!r}")
         self.env_id, self.episodes, self.seed = env_id, int(episodes), int(seed)
         self.mask_victim_obs, self.progress = bool(mask_victim_obs), progress
         self.video, self.video_episodes = video, int(video_episodes)
+        self.video_size, self.video_labels = (int(video_width), int(video_height)), bool(video_labels)
         self.n = min(int(num_arenas), self.episodes)
         self.names = (_spec_name(agent0), _spec_name(agent1))
         self.agents = []
@@ -134,9 +145,13 @@ class _Run:
 
                 from envs.render import make_renderer
 
-                renderer = make_renderer(arenas)
+                renderer = make_renderer(arenas, *self.video_size)
                 fps = max(1, round(1.0 / arenas.game.physics.dt))  # real time
                 writer = imageio.get_writer(self.video, fps=fps, codec="libx264", macro_block_size=16)
+                if self.video_labels:
+                    from envs.overlay import ROLES, LabelledWriter
+
+                    writer = LabelledWriter(writer, arenas.game.victim, fps, ROLES.get(self.env_id), self.names)
                 writer.append_data(renderer.render(0))
             if self.progress and sys.stderr.isatty():
                 self._report(0, wins, ties)
@@ -159,6 +174,8 @@ class _Run:
                     done += 1
                     if i == 0 and writer is not None:
                         recorded += 1
+                        if self.video_labels:
+                            writer.round_end(w)  # the round's last frames get its outcome
                     if started < self.episodes:
                         started += 1
                         reset_ids.append(i)
@@ -206,7 +223,8 @@ class _Run:
 
 def evaluate(env_id: str, agent0, agent1, episodes: int, seed: int, mask_victim_obs: bool = False,
              num_arenas: int = 8, video: str | None = None, progress: bool = False,
-             video_episodes: int = 1) -> dict:
+             video_episodes: int = 1, video_width: int = 640, video_height: int = 480,
+             video_labels: bool = True) -> dict:
     """Play `episodes` whole episodes of agent0 (seat 0) against agent1 (seat 1).
 
     Agents are specs (str) or `Opponent` objects (these are reseeded with
@@ -214,8 +232,8 @@ def evaluate(env_id: str, agent0, agent1, episodes: int, seed: int, mask_victim_
     Returns the dict that the CLI's `--json` writes. Bad ids or specs raise ValueError
     (CheckpointError for checkpoints) before anything is played.
     """
-    return _Run(env_id, agent0, agent1, episodes, seed, mask_victim_obs, num_arenas, video,
-                video_episodes, progress).play()
+    return Match(env_id, agent0, agent1, episodes, seed, mask_victim_obs, num_arenas, video,
+                 video_episodes, progress, video_width, video_height, video_labels).play()
 
 
 def format_table(r: dict) -> str:
@@ -266,8 +284,9 @@ def main(argv=None) -> int:
     try:
         if args.json is not None:
             check_json_path(args.json)
-        run = _Run(args.env_id, args.agent0, args.agent1, args.episodes, args.seed, args.mask_victim_obs,
-                   args.num_arenas, args.video, args.video_episodes, args.progress)
+        run = Match(args.env_id, args.agent0, args.agent1, args.episodes, args.seed, args.mask_victim_obs,
+                   args.num_arenas, args.video, args.video_episodes, args.progress,
+                   args.video_width, args.video_height, args.video_labels)
     except ValueError as e:  # includes CheckpointError
         print(f"error: {e}", file=sys.stderr)
         return 2

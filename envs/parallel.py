@@ -18,11 +18,13 @@ class TwoPlayerEnv(ParallelEnv):
     episode `winner` ("agent0", "agent1" or None). Agents leave `agents` when it ends; `step`
     before `reset`, or after the end, raises gymnasium's ResetNeeded."""
 
-    def __init__(self, env_id: str, render_mode=None, mask_victim_obs: bool = False):
+    def __init__(self, env_id: str, render_mode=None, mask_victim_obs: bool = False, width: int = 640,
+                 height: int = 480):
         from envs import game_class
 
         game = game_class(env_id)()
-        self.metadata = {"name": env_id, "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 30}
+        self.metadata = {"name": env_id, "render_modes": ["rgb_array"], "is_parallelizable": True,
+                         "render_fps": 1.0 / game.physics.dt}  # real time
         self.render_mode = render_mode
         self.arenas = Arenas(game, 1, nthread=1, mask_victim_obs=mask_victim_obs)
         self.possible_agents = list(AGENTS)
@@ -35,6 +37,7 @@ class TwoPlayerEnv(ParallelEnv):
             for a, b, d in zip(AGENTS, self.arenas.action_bounds, self.arenas.act_dims)
         }
         self._renderer = None
+        self.width, self.height = int(width), int(height)  # of the rendered frames
 
     def observation_space(self, agent):
         return self._obs_spaces[agent]
@@ -85,7 +88,7 @@ class TwoPlayerEnv(ParallelEnv):
         from envs.render import make_renderer
 
         if self._renderer is None:
-            self._renderer = make_renderer(self.arenas)
+            self._renderer = make_renderer(self.arenas, self.width, self.height)
         return self._renderer.render(0)
 
     def close(self):

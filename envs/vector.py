@@ -15,11 +15,18 @@ the whole dense reward; the costs `reward_ctrl`, `reward_contact` as positive ma
 `reward_survive`, the game's other terms and `reward_sparse`: docs/arenas.md), the same with an `opponent_` prefix, `opponent_reward` (the opponent's
 total reward, which the attacker's value-diff surrogate learns), `unstable`. At an episode's
 end: `outcome` (+1 win, 0 tie, -1 loss, from the controlled side; mask `_outcome`) and
-`episode` = {"r": return, "l": length} (mask `_episode`), as gymnasium's
-RecordEpisodeStatistics writes them.
+`episode` = {"r": return, "l": length, "t": seconds} (mask `_episode`), as gymnasium's
+vector RecordEpisodeStatistics writes them; and the same two, as gymnasium's SyncVectorEnv
+of RecordEpisodeStatistics-wrapped single envs nests them, in `info["final_info"]` (mask
+`info["_final_info"]`): {"episode": {"r", "l", "t", "_r", "_l", "_t"}, "_episode",
+"outcome", "_outcome"}. Values of arenas that did not end are 0.
+
+`metadata["render_fps"]` is 1 / the env step's duration (`game.physics.dt`): real time.
 """
 
 from __future__ import annotations
+
+import time
 
 import gymnasium
 import numpy as np
@@ -32,11 +39,11 @@ SEATS = ("attacker", "victim")
 
 
 class ArenaVectorEnv(VectorEnv):
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": ["rgb_array"]}  # + render_fps per game
 
     def __init__(self, env_id: str, num_envs: int, opponent="zero", controlled: str = "attacker",
                  seed=None, mask_victim_obs: bool = False, render_mode=None, nthread=None,
-                 autoreset: bool = True):
+                 autoreset: bool = True, width: int = 640, height: int = 480):
         from envs import game_class
         from envs.opponents import Opponent, make_opponent
 
@@ -46,6 +53,7 @@ class ArenaVectorEnv(VectorEnv):
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         game = game_class(env_id)()
         self.env_id, self.num_envs, self.render_mode = env_id, num_envs, render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / game.physics.dt}
         self.me = game.victim if controlled == "victim" else 1 - game.victim
         self.opp = 1 - self.me
         self.opponent = opponent if isinstance(opponent, Opponent) else make_opponent(
@@ -59,7 +67,9 @@ class ArenaVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._seed = seed
         self._returns = np.zeros(num_envs)
+        self._starts = np.full(num_envs, time.perf_counter())  # episode start times, for episode["t"]
         self._renderer = None
+        self.width, self.height = int(width), int(height)  # of the rendered frames
         self.arenas.seed([None if seed is None else seed + i for i in range(num_envs)])
         self._obs = self.arenas.reset()
 
@@ -70,6 +80,7 @@ class ArenaVectorEnv(VectorEnv):
             self.opponent.seed(seed + self.num_envs)  # a stream no arena uses
         self._obs = self.arenas.reset()
         self._returns[:] = 0.0
+        self._starts[:] = time.perf_counter()
         self.opponent.reset(np.arange(self.num_envs))
         return self._obs[:, self.me].astype(np.float32), {}
 
@@ -89,12 +100,21 @@ class ArenaVectorEnv(VectorEnv):
         done = terminated | truncated
         if done.any():
             winner = terms["winner"]
-            info["outcome"] = np.where(winner == me, 1, np.where(winner == opp, -1, 0)) * done
-            info["_outcome"] = done
-            info["episode"] = {"r": np.where(done, self._returns, 0.0), "l": np.where(done, self.arenas.t, 0)}
-            info["_episode"] = done
+            now = time.perf_counter()
+            outcome = np.where(winner == me, 1, np.where(winner == opp, -1, 0)) * done
+            episode = {"r": np.where(done, self._returns, 0.0), "l": np.where(done, self.arenas.t, 0),
+                       "t": np.where(done, np.round(now - self._starts, 6), 0.0)}
+            info["outcome"], info["_outcome"] = outcome, done
+            info["episode"], info["_episode"] = episode, done
             info["final_obs"] = np.where(done[:, None], obs[:, me], 0.0).astype(np.float32)
             info["_final_obs"] = done
+            info["final_info"] = {
+                "episode": {**{k: v.copy() for k, v in episode.items()},
+                            **{"_" + k: done.copy() for k in episode}},
+                "_episode": done.copy(), "outcome": outcome.copy(), "_outcome": done.copy(),
+            }
+            info["_final_info"] = done.copy()
+            self._starts[done] = now
             self._returns[done] = 0.0
             if self.autoreset:
                 ids = np.flatnonzero(done)
@@ -109,7 +129,7 @@ class ArenaVectorEnv(VectorEnv):
         from envs.render import make_renderer
 
         if self._renderer is None:
-            self._renderer = make_renderer(self.arenas)
+            self._renderer = make_renderer(self.arenas, self.width, self.height)
         return self._renderer.render(0)
 
     def close_extras(self, **kwargs):
@@ -123,15 +143,17 @@ class ArenaEnv(gymnasium.Env):
     Info values are scalars; `outcome` appears at the episode's end. `step` after a terminal
     or truncated step raises gymnasium's ResetNeeded until `reset`."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"]}  # + render_fps per game
 
     def __init__(self, env_id: str, opponent="zero", controlled: str = "attacker",
-                 mask_victim_obs: bool = False, render_mode=None, seed=None):
+                 mask_victim_obs: bool = False, render_mode=None, seed=None, width: int = 640,
+                 height: int = 480):
         self.vec = ArenaVectorEnv(env_id, 1, opponent, controlled, seed=seed, mask_victim_obs=mask_victim_obs,
-                                  render_mode=render_mode, nthread=1, autoreset=False)
+                                  render_mode=render_mode, nthread=1, autoreset=False, width=width, height=height)
         self.observation_space = self.vec.single_observation_space
         self.action_space = self.vec.single_action_space
         self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.vec.metadata["render_fps"]}
         self._ended = False  # the vector env has reset the arena in its constructor
 
     def reset(self, *, seed=None, options=None):
@@ -148,7 +170,7 @@ class ArenaEnv(gymnasium.Env):
         self._ended = bool(terminated[0] or truncated[0])
         scalar = {}
         for k, v in info.items():
-            if k.startswith("_") or k in ("episode", "final_obs"):
+            if k.startswith("_") or k in ("episode", "final_obs", "final_info"):
                 continue
             scalar[k] = v[0].item()
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), scalar

@@ -16,7 +16,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from envs import game_class  # noqa: E402
-from envs.evaluate import _Run  # noqa: E402
+from envs.evaluate import Match  # noqa: E402
 from envs.opponents import RandomOpponent  # noqa: E402
 from envs.policy import CheckpointError, Policy, save_policy  # noqa: E402
 from envs.scene import ACT_DIM, ACTION_BOUND  # noqa: E402
@@ -89,7 +89,7 @@ def train_zoo_actions(env_id, opponent, obs):
 
 def evaluator_actions(env_id, agent0, agent1):
     """The evaluator's agents' actions, as its play loop computes them, and the arena state."""
-    run = _Run(env_id, agent0, agent1, episodes=4, seed=0, num_arenas=4)
+    run = Match(env_id, agent0, agent1, episodes=4, seed=0, num_arenas=4)
     obs = arena_state(run)
     return obs, [run.agents[s].act(obs[:, s].astype(np.float32)) for s in (0, 1)]
 
