@@ -26,9 +26,10 @@ import envs
 from envs.core import Arenas
 from envs.games.base import SPARSE
 from envs.opponents import PolicyOpponent, make_opponent
-from envs.policy import Policy, atomic_save, mlp, save_policy
+from envs.policy import CheckpointError, Policy, atomic_save, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
-from envs.symmetry import SYMMETRIC, mirror_map
+from envs.scene import ACT_DIM
+from envs.symmetry import SYMMETRIC, fold_mirror, mirror_map
 
 # What a resumed run may change; everything else (game, seed, sizes, network, PPO's own
 # hyperparameters) defines the run and must stay as saved. Besides budget and logging, the
@@ -38,7 +39,7 @@ RESUMABLE = ("resume", "run_dir", "overwrite", "total_timesteps", "num_iteration
              "wandb_entity", "save_every", "stop_iteration", "physics_threads",
              # reward shaping and training rules
              "sparse_scale", "loss_scale", "timeout_sparse", "dense_anneal_frac", "dense_floor", "ctrl_weight",
-             "survive_weight", "push_weight", "approach_weight", "approach_until_touch", "center_weight",
+             "survive_weight", "goal_distance_weight", "push_weight", "approach_weight", "approach_until_touch", "center_weight",
              "progress_shaping", "jump_penalty", "jump_z", "low_penalty", "low_z", "detour_weight", "detour_radius",
              "unhealthy_terminate", "min_up", "touch_penalty", "edge_penalty", "edge_margin",
              # opponent mix
@@ -107,6 +108,8 @@ class Args:
     """the target KL divergence threshold"""
     hidden: tuple[int, ...] = (64, 64)
     """hidden layer widths of actor and critic (tanh MLPs)"""
+    init_policies: tuple[str, ...] = ()
+    """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start); a checkpoint of a game with the same observation layout is accepted (a symmetric game's agent0 policy is mirrored for a seat-1 role)"""
     physics_threads: int = 1
     """C threads stepping the arenas' physics"""
 
@@ -133,6 +136,8 @@ class Args:
     """Sumo only: the approach term pays only until the agents first touch (the touch is what turns the opponent's fall into a win; pressing on afterwards risks one's own fall)"""
     center_weight: float = 1.0
     """Sumo only: multiplier of the game's own term minus the distance from the ring centre in the dense reward"""
+    goal_distance_weight: float = 1.0
+    """humanoid games with a goal line: multiplier of the game's `reward_goal_distance` (minus the runner's distance to its line, a level paid every step: it makes every step a cost until the line, so a humanoid learning to stand up gains nothing from standing; 0 leaves the forward term's progress)"""
     progress_shaping: bool = False
     """push and approach reward their change per second instead of their level: potential-based shaping, whose sum over an episode is fixed by its first and last state, so that prolonging an episode cannot farm it"""
     jump_penalty: float = 0.0
@@ -253,6 +258,8 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
     dense = dense - (1 - args.survive_weight) * info["reward_survive"]
     if "reward_center" in info:
         dense = dense - (1 - args.center_weight) * info["reward_center"]
+    if "reward_goal_distance" in info:
+        dense = dense - (1 - args.goal_distance_weight) * info["reward_goal_distance"]
     if args.push_weight:  # the other agent's distance from the centre
         push = np.hypot(com[:, ::-1, 0], com[:, ::-1, 1])
         if args.progress_shaping:
@@ -298,6 +305,25 @@ def unhealthy(args, torso_z, up, seat):
     or tilted past --min-up (up (N, 2): z component of each torso's up axis)."""
     k = np.arange(len(seat))
     return (torso_z[k, seat] < args.low_z) | (torso_z[k, seat] > args.jump_z) | (up[k, seat] < args.min_up)
+
+
+def init_policy(path, env_id, seat, act_dim, hidden) -> Policy:
+    """The checkpoint at `path`, as a policy for `seat` of env_id: of this game and seat, or of
+    a game with the same observation layout (`Game.obs_layout`) and the same seat, or of a
+    symmetric such game's seat agent0 for seat 1, mirrored (envs.symmetry.fold_mirror).
+    CheckpointError when it is none of these or its sizes differ."""
+    game = envs.game_class(env_id)
+    policy, meta = load_policy(path, obs_dim=game.obs_dim, act_dim=act_dim)
+    src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
+    if src is None or (src is not game and (game.obs_layout is None or src.obs_layout != game.obs_layout)):
+        raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observations are not laid out as {env_id}'s")
+    if list(policy.hidden) != list(hidden):
+        raise CheckpointError(f"{path!r} has hidden layers {policy.hidden}, but --hidden is {list(hidden)}")
+    if meta["seat"] == f"agent{seat}":
+        return policy
+    if meta["env_id"] in SYMMETRIC and meta["seat"] == "agent0" and seat == 1:
+        return fold_mirror(policy, meta["env_id"])
+    raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
 
 
 def export_policy(agent, obs_rms, hidden) -> Policy:
@@ -396,6 +422,17 @@ if __name__ == "__main__":
                 group_opponent(spec, args.env_id, s, 0, fixed_cache)
             except ValueError as e:  # CheckpointError included
                 raise SystemExit(f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}")
+    if args.init_policies:  # each checked now, not after the arenas are built
+        if len(args.init_policies) != num_roles:
+            raise SystemExit(f"error: --init-policies needs {num_roles} entries (one per role, `-` for a fresh start), "
+                             f"got {len(args.init_policies)}")
+        for r, path in enumerate(args.init_policies):
+            seat_r = 0 if symmetric else r
+            try:
+                if path != "-":
+                    init_policy(path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden)
+            except (CheckpointError, OSError) as e:
+                raise SystemExit(f"error: --init-policies {path}: {str(e).splitlines()[0]}")
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
@@ -458,6 +495,17 @@ if __name__ == "__main__":
     ret_rms = [RunningMeanStd(()) for _ in range(num_roles)]
     pools = [[] for _ in range(num_roles)]  # snapshots: Policy state dicts
     global_step, start_iteration = 0, 1
+
+    if args.init_policies and not args.resume:
+        for r, path in enumerate(args.init_policies):
+            if path == "-":
+                continue
+            policy = init_policy(path, args.env_id, 0 if symmetric else r, act_dims[0 if symmetric else r], args.hidden)
+            sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
+            agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
+            obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
+            obs_rms[r].count = float(args.num_envs // num_roles * args.num_steps)  # one rollout's weight: adapts, no jump
+            print(f"role {r}: actor and observation statistics from {path}")
 
     if args.resume:  # load_state and resumed_args checked it: same game, sizes and network
         for r in range(num_roles):
@@ -554,7 +602,7 @@ if __name__ == "__main__":
             opponents.append((g, *group_opponent(o, args.env_id, 1 - seat[g[0]], seed, fixed_cache)))
         outcomes = {"win": 0, "tie": 0, "loss": 0, "fell": 0}
         outcome_by_kind = {}
-        ep_returns = []
+        ep_lengths = []
 
         for step in range(args.num_steps):
             global_step += args.num_envs
@@ -615,6 +663,7 @@ if __name__ == "__main__":
                     w = info["winner"][k]
                     res = "fell" if fell[k] else "tie" if w < 0 else ("win" if w == seat[k] else "loss")
                     outcomes[res] += 1
+                    ep_lengths.append(int(arenas.t[k]))
                     kind = next(name for g, _, name in opponents if k in g)
                     outcome_by_kind.setdefault(kind, []).append(res == "win")
                 obs_all = arenas.reset(ids)
@@ -707,11 +756,12 @@ if __name__ == "__main__":
         if n_ep:
             writer.add_scalar("charts/win_rate", outcomes["win"] / n_ep, global_step)
             writer.add_scalar("charts/non_loss_rate", (outcomes["win"] + outcomes["tie"]) / n_ep, global_step)
+            writer.add_scalar("charts/episodic_length", np.mean(ep_lengths), global_step)
             for kind, wins in outcome_by_kind.items():
                 writer.add_scalar(f"charts/win_rate_vs_{kind}", np.mean(wins), global_step)
         kinds = " ".join(f"{k}:{np.mean(v):.2f}({len(v)})" for k, v in sorted(outcome_by_kind.items()))
         print(f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
-              f"episodes {n_ep} win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} fell {outcomes['fell']} | {kinds}", flush=True)
+              f"episodes {n_ep} (mean length {np.mean(ep_lengths) if n_ep else 0:.0f}) win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} fell {outcomes['fell']} | {kinds}", flush=True)
         if stop.signum or iteration % args.save_every == 0 or iteration in (args.num_iterations, args.stop_iteration):
             save_state(iteration)
         if stop.signum or iteration == args.stop_iteration:

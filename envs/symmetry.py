@@ -62,3 +62,27 @@ def mirror_map(env_id: str) -> tuple[np.ndarray, np.ndarray]:
 def mirror(env_id: str, obs: np.ndarray) -> np.ndarray:
     perm, sign = mirror_map(env_id)
     return obs[..., perm] * sign
+
+
+def fold_mirror(policy, env_id: str):
+    """A copy of `policy` (a seat-agent0 envs.policy.Policy of the symmetric game env_id) that
+    acts on seat agent1's raw observations as the original acts on their mirror image: the
+    mirror is folded into the observation statistics and the first layer (`obs[perm] * sign`
+    normalised with (mean, var) equals, entry for entry, sign times the raw obs normalised with
+    mean'[perm] = sign * mean, var'[perm] = var, and the clip is symmetric). Used to start a
+    policy for a seat-1 role of another game with the same observation layout (a
+    RunToGoalHumans runner becomes YouShallNotPass's runner)."""
+    import copy
+
+    import torch
+
+    perm, sign = mirror_map(env_id)
+    out = copy.deepcopy(policy)
+    s = torch.as_tensor(sign, dtype=torch.float32)
+    p = torch.as_tensor(perm)
+    with torch.no_grad():
+        out.obs_mean[p] = s * policy.obs_mean
+        out.obs_var[p] = policy.obs_var
+        first = out.actor_mean[0]
+        first.weight[:, p] = policy.actor_mean[0].weight * s
+    return out

@@ -28,6 +28,10 @@ class Game:
     # Nominal start (x, y, z of the frame, yaw) of each agent: the construction-time pose.
     starts: tuple = ((-1.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, np.pi))
     num_placement_draws: int = 0  # uniform numbers per arena that `place` consumes
+    # Games with equal obs_layout have the same observation entries in the same places (and
+    # agents placed alike), so one game's policy can start another's (train_zoo --init-policies).
+    # None: a layout of its own.
+    obs_layout: str | None = None
 
     def build_spec(self):
         spec = scene.new_arena_spec(self.physics)

@@ -81,6 +81,7 @@ class RunToGoalHumans(RunToGoal):
     obs_dim = 380
     mask = slice(356, 380)
     done_z = 0.8
+    obs_layout = "humanoid base blocks, opponent qpos"  # as YouShallNotPassHumans
 
     def dense_terms(self, a, prev_com):
         terms = humanoid_terms(self, a, prev_com)

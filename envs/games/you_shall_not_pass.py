@@ -39,6 +39,7 @@ class YouShallNotPassHumans(Game):
     obs_dim = 380
     victim = RUNNER
     mask = slice(356, 380)
+    obs_layout = "humanoid base blocks, opponent qpos"  # as RunToGoalHumans, agents placed alike
 
     def add_arena(self, spec) -> None:
         scene.add_visual_box(spec, "goal", [RUNNER_GOAL_X, 0, 0.01], [0.03, 5, 0.01], [0.9, 0.3, 0.2, 1])

@@ -1,0 +1,94 @@
+"""train_zoo.py --init-policies: one game's policy starts another's with the same observation
+layout (a RunToGoalHumans runner starts YouShallNotPass's runner, mirrored into seat agent1)."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import envs  # noqa: E402
+from envs.core import Arenas  # noqa: E402
+from envs.opponents import make_opponent  # noqa: E402
+from envs.policy import CheckpointError, Policy, save_policy  # noqa: E402
+from envs.symmetry import fold_mirror, mirror  # noqa: E402
+from tests.test_attacks import load, run_script  # noqa: E402
+
+HIDDEN = (16, 16)
+
+
+def random_policy(obs_dim, act_dim, seed=0):
+    torch.manual_seed(seed)
+    p = Policy(obs_dim, act_dim, HIDDEN)
+    with torch.no_grad():
+        p.obs_mean.normal_()
+        p.obs_var.uniform_(0.5, 2.0)
+        for w in p.actor_mean.parameters():
+            w.normal_(0, 0.3)
+    return p.eval()
+
+
+@pytest.fixture(scope="module")
+def rtg_runner(tmp_path_factory):
+    path = tmp_path_factory.mktemp("init") / "rtgh_agent0.pt"
+    save_policy(str(path), random_policy(380, 17), env_id="RunToGoalHumans-v0", seat="agent0", action_bound=0.4,
+                training={"script": "test"})
+    return str(path)
+
+
+def seat_obs(env_id, seat, steps=5):
+    """Raw observations of `seat` in 4 arenas of env_id after a few random steps."""
+    a = Arenas(envs.game_class(env_id)(), 4, nthread=1)
+    a.seed(range(4))
+    obs = a.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        obs = a.step(*(rng.uniform(-0.4, 0.4, (4, d)) for d in a.act_dims))[0]
+    return obs[:, seat].astype(np.float32)
+
+
+def test_fold_mirror_acts_on_raw_seat1_obs_as_the_policy_on_their_mirror():
+    p = random_policy(380, 17)
+    x = seat_obs("RunToGoalHumans-v0", 1)
+    folded = fold_mirror(p, "RunToGoalHumans-v0")
+    np.testing.assert_allclose(folded.act(x), p.act(mirror("RunToGoalHumans-v0", x)), atol=1e-5)
+    assert not np.allclose(p.act(x), folded.act(x))  # the mirror matters
+
+
+def test_init_policy_maps_a_runtogoal_runner_onto_youshallnotpass_seats(rtg_runner, monkeypatch):
+    tz = load("train_zoo")
+    x = seat_obs("YouShallNotPassHumans-v0", 1)
+    runner = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+    # the runner plays as the RunToGoalHumans policy plays seat agent1 there (mirrored by the evaluator)
+    as_rtg_seat1 = make_opponent(rtg_runner, "RunToGoalHumans-v0", 1)
+    np.testing.assert_allclose(runner.act(x), as_rtg_seat1.act(x), atol=1e-5)
+    blocker = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 0, 17, HIDDEN)  # agent0: as saved
+    x0 = seat_obs("YouShallNotPassHumans-v0", 0)
+    np.testing.assert_allclose(blocker.act(x0), random_policy(380, 17).act(x0), atol=1e-6)
+    with pytest.raises(CheckpointError, match="obs_dim 380, but 384"):
+        tz.init_policy(rtg_runner, "KickAndDefend-v0", 1, 17, HIDDEN)
+    with pytest.raises(CheckpointError, match="hidden"):
+        tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, (64, 64))
+    monkeypatch.setattr(envs.game_class("YouShallNotPassHumans-v0"), "obs_layout", None)  # same size, other layout
+    with pytest.raises(CheckpointError, match="not laid out"):
+        tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+
+
+def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rtg_runner, tmp_path):
+    common = ["--env-id", "YouShallNotPassHumans-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2",
+              "--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    p = run_script("train_zoo", *common, "--init-policies", rtg_runner, rtg_runner, "--run-dir", str(tmp_path / "ok"))
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert f"role 0: actor and observation statistics from {rtg_runner}" in p.stdout
+    assert f"role 1: actor and observation statistics from {rtg_runner}" in p.stdout
+    for args, message in ((["--init-policies", rtg_runner], "needs 2 entries"),
+                          (["--init-policies", "-", str(tmp_path / "missing.pt")], "missing.pt")):
+        p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
+        err = (p.stdout + p.stderr).strip()
+        assert p.returncode != 0 and err.startswith("error: --init-policies") and message in err, err[-1000:]
+        assert not (tmp_path / "bad").exists()
