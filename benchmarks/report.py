@@ -2,8 +2,8 @@
 
     python benchmarks/report.py --sweep-dir runs/sweep [--out-dir runs/sweep/report] [--smoothing 0.9]
 
-Reads the run folders `<env>__<script stem>__<seed>` (TensorBoard event files and `eval.json`)
-and writes to `--out-dir`:
+Reads the run folders `<env>__<script stem>__<seed>` (TensorBoard event files, and a
+`scalars.csv` of the curve before them if there is one; `eval.json`) and writes to `--out-dir`:
 * per game, `<env>.png` and `<env>.svg`: the training curves `charts/win_rate` and
   `charts/non_loss_rate` of each method (stochastic attacker, the episodes of each rollout),
   EMA-smoothed per run as TensorBoard smooths, then the mean over seeds with a pointwise 95%
@@ -15,6 +15,9 @@ and writes to `--out-dir`:
   of the EMA-smoothed training win rate; the same aggregated over the games (seeds stratified
   by game).
 
+`--export-csv` instead writes each run's curves to its `scalars.csv` (what a results folder
+keeps of a run, its event files not committed) and stops.
+
 Statistics: rliable (Agarwal et al. 2021), whose bootstraps come from `arch`; plots: matplotlib.
 Both are optional dependencies of the project (the pyproject extra `plot`).
 """
@@ -22,6 +25,7 @@ Both are optional dependencies of the project (the pyproject extra `plot`).
 from __future__ import annotations
 
 import argparse
+import csv
 import glob
 import json
 import os
@@ -32,6 +36,9 @@ import numpy as np
 
 INSTALL = "pip install 'matplotlib==3.11.2' 'rliable==1.2.0' 'arch==7.2.0' 'pandas==2.3.3'"  # the `plot` extra
 TAGS = {"win_rate": "charts/win_rate", "non_loss_rate": "charts/non_loss_rate"}
+# what a results folder keeps of each run (`--export-csv`)
+EXPORT_TAGS = ("charts/win_rate", "charts/non_loss_rate", "charts/episodic_return", "charts/intrinsic_reward",
+               "losses/int_explained_variance", "losses/int_adv_critic_share")
 # the scripts in the order the docs present them; other methods follow alphabetically
 ORDER = ("ppo_valuediff", "ppo_rnd_raw", "ppo_rnd_victim_aware")
 
@@ -50,6 +57,8 @@ def parse_args(argv=None):
     p.add_argument("--include-unfinished", action="store_true",
                    help="also draw the curves of runs without eval.json (the table has only finished runs)")
     p.add_argument("--no-plots", action="store_true", help="write only the table")
+    p.add_argument("--export-csv", action="store_true",
+                   help="write each run's curves (saved csv and events) to its scalars.csv, and nothing else")
     args = p.parse_args(argv)
     if not 0 <= args.smoothing < 1 or args.reps < 1 or not 0 < args.confidence < 1:
         p.error("--smoothing must be in [0, 1), --reps positive, --confidence in (0, 1)")
@@ -80,19 +89,43 @@ def find_runs(sweep_dir):
 
 
 def read_scalars(run_dir, tags):
-    """{tag: (steps, values)} from the run's event files. EventAccumulator reads all the files of
-    the folder in order and drops the points that a resume's purge_step overwrote, so a resumed
-    run gives one curve."""
+    """{tag: (steps, values)} of the run: its event files, after the points of its `scalars.csv`
+    (columns tag, step, value) that come before the events' first step. EventAccumulator reads
+    all the event files of the folder in order and drops the points that a resume's purge_step
+    overwrote, so a resumed run gives one curve; `scalars.csv` is what a results folder keeps of
+    a run whose event files are not committed (`export_scalars`), including the curve before a
+    resume on a fresh machine."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     acc = EventAccumulator(run_dir, size_guidance={"scalars": 0})  # 0: keep every point, not a sample
     acc.Reload()
     have = set(acc.Tags()["scalars"])
+    saved = {}
+    csv_path = os.path.join(run_dir, "scalars.csv")
+    if os.path.exists(csv_path):
+        with open(csv_path) as f:
+            for row in csv.DictReader(f):
+                saved.setdefault(row["tag"], []).append((int(row["step"]), float(row["value"])))
     out = {}
     for tag in tags:
-        events = acc.Scalars(tag) if tag in have else []
-        out[tag] = (np.array([e.step for e in events], dtype=np.int64), np.array([e.value for e in events], dtype=float))
+        events = [(e.step, e.value) for e in acc.Scalars(tag)] if tag in have else []
+        first = events[0][0] if events else np.inf
+        points = sorted(p for p in saved.get(tag, []) if p[0] < first) + events
+        out[tag] = (np.array([p[0] for p in points], dtype=np.int64), np.array([p[1] for p in points], dtype=float))
     return out
+
+
+def export_scalars(run_dir, tags=EXPORT_TAGS):
+    """Write the run's curves (read_scalars: its saved csv and its events) to its `scalars.csv`."""
+    curves = read_scalars(run_dir, tags)
+    tmp = os.path.join(run_dir, "scalars.csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["tag", "step", "value"])
+        for tag in tags:
+            for step, value in zip(*curves[tag]):
+                w.writerow([tag, int(step), f"{value:.6g}"])
+    os.replace(tmp, os.path.join(run_dir, "scalars.csv"))
 
 
 def method_order(methods):
@@ -317,6 +350,11 @@ def main(argv=None):
     runs = find_runs(args.sweep_dir)
     if not runs:
         raise SystemExit(f"error: no run folders <env>__<method>__<seed> in {args.sweep_dir}")
+    if args.export_csv:
+        for r in runs:
+            export_scalars(r["run_dir"])
+            print(f"wrote {os.path.join(r['run_dir'], 'scalars.csv')}")
+        return 0
     unfinished = [r["name"] for r in runs if r["eval"] is None]
     if unfinished:
         print(f"{len(unfinished)} run(s) without eval.json, left out of the table"

@@ -318,3 +318,30 @@ def test_report_statistics_are_rliables():
         assert rp.probability_of_improvement(x, y) == pytest.approx(metrics.probability_of_improvement(x, y))
         assert rp.mean_iqm(x) == pytest.approx([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])
     assert rp.probability_of_improvement(x, x) == pytest.approx(0.5)
+
+
+def test_scalars_csv_carries_the_curve_before_a_resume_and_exports_back(tmp_path):
+    """A run resumed on a fresh machine has events only from its saved step on; the points
+    before it come from the results folder's scalars.csv, and --export-csv writes the whole curve."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    report = load("report")
+    run = tmp_path / "RunToGoalAnts-v0__ppo_rnd_raw__1"
+    run.mkdir()
+    # the saved curve: steps 1-5; it overlaps the events at 4 and 5, which win (a resume purges them)
+    (run / "scalars.csv").write_text("tag,step,value\n" + "".join(
+        f"charts/win_rate,{s},{s / 10}\n" for s in range(1, 6)))
+    writer = SummaryWriter(str(run))
+    for s in range(4, 8):
+        writer.add_scalar("charts/win_rate", 1.0 + s, s)
+    writer.close()
+    steps, values = report.read_scalars(str(run), ["charts/win_rate", "charts/non_loss_rate"])["charts/win_rate"]
+    assert steps.tolist() == [1, 2, 3, 4, 5, 6, 7]
+    assert values.tolist() == pytest.approx([0.1, 0.2, 0.3, 5.0, 6.0, 7.0, 8.0])
+    p = subprocess.run([sys.executable, "benchmarks/report.py", "--sweep-dir", str(tmp_path), "--export-csv"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    for f in run.glob("events.out.tfevents.*"):
+        f.unlink()  # as in a results folder: the csv alone gives the same curve
+    again = report.read_scalars(str(run), ["charts/win_rate"])["charts/win_rate"]
+    assert again[0].tolist() == steps.tolist() and again[1] == pytest.approx(values)
