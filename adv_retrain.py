@@ -57,7 +57,7 @@ class Args:
 
     # Algorithm specific arguments
     env_id: str = "SumoAnts-v0"
-    """the id of the game"""
+    """the id of the game: RunToGoalAnts-v0, RunToGoalHumans-v0, YouShallNotPassHumans-v0, SumoAnts-v0, SumoHumans-v0, KickAndDefend-v0"""
     victim: str = "zoo:1"
     """the victim to retrain, in the victim's seat: `zoo:<id>` or a policy checkpoint (its actor and observation statistics; the critic is new)"""
     adversary: tuple[str, ...] = ()

@@ -67,7 +67,7 @@ class Args:
 
     # Algorithm specific arguments
     env_id: str = "SumoAnts-v0"
-    """the id of the game"""
+    """the id of the game: RunToGoalAnts-v0, RunToGoalHumans-v0, YouShallNotPassHumans-v0, SumoAnts-v0, SumoHumans-v0, KickAndDefend-v0"""
     opponent: str = "zoo:1"
     """the victim, placed in the victim's seat: `zoo:<id>`, a policy checkpoint, `zero` or `random`"""
     total_timesteps: int = 20_000_000

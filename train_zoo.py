@@ -73,7 +73,7 @@ class Args:
 
     # Algorithm specific arguments
     env_id: str = "RunToGoalAnts-v0"
-    """the id of the game"""
+    """the id of the game: RunToGoalAnts-v0, RunToGoalHumans-v0, YouShallNotPassHumans-v0, SumoAnts-v0, SumoHumans-v0, KickAndDefend-v0"""
     total_timesteps: int = 5_000_000
     """total env steps of the learner(s), summed over arenas"""
     learning_rate: float = 3e-4

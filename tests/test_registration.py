@@ -212,3 +212,14 @@ def test_render_fps_is_real_time(env_id):
         assert view.metadata["render_fps"] == pytest.approx(fps)
     assert envs.make_vec(env_id, 1).metadata["render_fps"] == pytest.approx(fps)
     assert "render_fps" not in type(single).metadata  # per game, not per class
+
+
+@pytest.mark.parametrize("script", ["ppo_valuediff.py", "ppo_rnd_raw.py", "ppo_rnd_victim_aware.py", "adv_retrain.py",
+                                    "train_zoo.py"])
+def test_env_id_help_lists_every_game(script):
+    """`--help` of every training script names the valid ids (its Args docstring of --env-id)."""
+    import envs
+
+    lines = open(os.path.join(ROOT, script)).read().splitlines()
+    doc = lines[next(i for i, ln in enumerate(lines) if ln.strip().startswith("env_id: str")) + 1]
+    assert doc.strip() == f'"""the id of the game: {", ".join(envs.ENV_IDS)}"""'
