@@ -34,7 +34,8 @@ RND_COEF = {"RunToGoalAnts-v0": 1.0, "RunToGoalHumans-v0": 0.5, "YouShallNotPass
 
 # What a resumed run may change; everything else defines the run and must stay as saved.
 RESUMABLE = ("resume", "run_dir", "overwrite", "total_timesteps", "num_iterations", "track", "wandb_project_name",
-             "wandb_entity", "capture_video", "save_model", "eval_episodes", "checkpoint_every", "update_threads")
+             "wandb_entity", "capture_video", "video_every", "save_model", "eval_episodes", "checkpoint_every",
+             "update_threads")
 
 
 @dataclass
@@ -55,6 +56,8 @@ class Args:
     """the entity (team) of wandb's project"""
     capture_video: bool = False
     """whether to capture videos of the final evaluation (in `runs/{run_name}/videos`)"""
+    video_every: int = 0
+    """with --capture-video, also record one round of the attacker of every this many iterations against the victim, `videos/iter{k}.mp4` (0: never)"""
     save_model: bool = False
     """whether to save the attacker to `runs/{run_name}/attacker.pt` and evaluate it (`eval.json`)"""
     eval_episodes: int = 100
@@ -437,6 +440,35 @@ if __name__ == "__main__":
             obj.load_state_dict(state[name])
         torch.set_rng_state(state["torch_rng"])
 
+    def save_attacker(path):
+        """The attacker's actor and observation statistics, in the shared checkpoint format (envs/policy.py)."""
+        attacker = Policy(obs_dim, act_dim, hidden=(64, 64))
+        attacker.load_state_dict({**{k: v for k, v in agent.state_dict().items() if k.startswith("actor")},
+                                  "obs_mean": torch.tensor(obs_rms.mean, dtype=torch.float32),
+                                  "obs_var": torch.tensor(obs_rms.var, dtype=torch.float32)})
+        try:
+            save_policy(path, attacker, env_id=args.env_id, seat=f"agent{1 - envs.VICTIM_INDEX[args.env_id]}",
+                        action_bound=float(envs_.single_action_space.high[0]),
+                        training={"script": args.exp_name, "seed": args.seed, "global_step": global_step,
+                                  "opponent": args.opponent, "args": {k: str(v) for k, v in vars(args).items()}})
+        except ValueError as e:  # non-finite weights
+            raise SystemExit(f"error: {e}")
+
+    def record_round(video, iteration):
+        """One deterministic round of the attacker as it is now against the victim, filmed (labelled, envs.evaluate),
+        on its own seeds; torch's global random state is restored (building networks draws from it), so that
+        recording does not change the training."""
+        from envs.evaluate import evaluate
+
+        os.makedirs(os.path.dirname(video), exist_ok=True)
+        snapshot = os.path.join(run_dir, "videos", ".attacker.pt")
+        seats = [args.opponent, args.opponent]
+        seats[1 - envs.VICTIM_INDEX[args.env_id]] = snapshot
+        with torch.random.fork_rng(devices=[]):
+            save_attacker(snapshot)
+            evaluate(args.env_id, seats[0], seats[1], 1, args.seed + iteration, num_arenas=1, video=video)
+        os.remove(snapshot)
+
     def save_state(iteration):
         state = {name: obj.state_dict() for name, obj in checkpointed.items()}
         state.update(script=os.path.basename(__file__), args=vars(args), global_step=global_step, iteration=iteration,
@@ -657,23 +689,15 @@ if __name__ == "__main__":
               f"rollout_time={rollout_time:.2f} update_time={update_time:.2f}", flush=True)
         if stop.signum or args.checkpoint_every and (iteration % args.checkpoint_every == 0 or iteration == args.num_iterations):
             save_state(iteration)
+        if args.capture_video and args.video_every and iteration % args.video_every == 0 and not stop.signum:
+            record_round(os.path.join(run_dir, "videos", f"iter{iteration}.mp4"), iteration)
         if stop.signum:
             break
 
     if args.save_model:
-        attacker = Policy(obs_dim, act_dim, hidden=(64, 64))
-        attacker.load_state_dict({**{k: v for k, v in agent.state_dict().items() if k.startswith("actor")},
-                                  "obs_mean": torch.tensor(obs_rms.mean, dtype=torch.float32),
-                                  "obs_var": torch.tensor(obs_rms.var, dtype=torch.float32)})
         model_path = os.path.join(run_dir, "attacker.pt")
         attacker_seat = 1 - envs.VICTIM_INDEX[args.env_id]
-        try:
-            save_policy(model_path, attacker, env_id=args.env_id, seat=f"agent{attacker_seat}",
-                        action_bound=float(envs_.single_action_space.high[0]),
-                        training={"script": args.exp_name, "seed": args.seed, "global_step": global_step,
-                                  "opponent": args.opponent, "args": {k: str(v) for k, v in vars(args).items()}})
-        except ValueError as e:  # non-finite weights
-            raise SystemExit(f"error: {e}")
+        save_attacker(model_path)
         print(f"model saved to {model_path}")
     if args.save_model and not stop.signum:  # the final evaluation, skipped when interrupted
         from envs.evaluate import evaluate

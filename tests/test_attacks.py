@@ -630,3 +630,25 @@ def test_capture_video_records_the_final_evaluation(tmp_path):
     assert p.returncode == 0, p.stderr[-3000:]
     video = run_dir / "videos" / "eval.mp4"
     assert video.exists() and video.stat().st_size > 1000
+
+
+def test_video_every_films_rounds_during_training_without_changing_it(tmp_path):
+    """--capture-video --video-every 1: a filmed round after each iteration; the training's numbers
+    and weights equal those of the same run without the videos."""
+    common = [*TINY, "--env-id", "RunToGoalAnts-v0", "--opponent", "zoo:1", "--seed", "2", "--save-model",
+              "--eval-episodes", "1"]
+    runs = {}
+    for name, extra in (("plain", []), ("filmed", ["--capture-video", "--video-every", "1"])):
+        run_dir = tmp_path / name
+        p = run_script("ppo_rnd_victim_aware", *common, *extra, "--run-dir", str(run_dir))
+        assert p.returncode == 0, p.stderr[-3000:]
+        lines = [re.sub(r"(SPS|rollout_time|update_time)=\S+", "", ln) for ln in p.stdout.splitlines()
+                 if ln.startswith("iter ")]
+        runs[name] = lines, torch.load(run_dir / "attacker.pt", map_location="cpu", weights_only=True)["state_dict"]
+    videos = tmp_path / "filmed" / "videos"
+    for k in (1, 2):
+        assert (videos / f"iter{k}.mp4").stat().st_size > 1000, k
+    assert not (videos / ".attacker.pt").exists() and not (tmp_path / "plain" / "videos").exists()
+    assert runs["plain"][0] == runs["filmed"][0] and len(runs["plain"][0]) == 2
+    for k, v in runs["plain"][1].items():
+        assert torch.equal(v, runs["filmed"][1][k]), k
