@@ -61,6 +61,21 @@ def test_wheel_declares_pettingzoo_and_ships_zoo_and_py_typed(tmp_path):
     assert any(f.endswith(".pt") for f in shipped)
     assert shipped <= names, f"zoo files missing from the wheel: {sorted(shipped - names)}"
 
+    # installed from the wheel (into a folder of its own; the dependencies are this interpreter's) and used
+    # from another directory: the package, not the checkout, answers, zoo victims and registration included
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target), wheel],
+                   check=True)
+    code = ("import envs, gymnasium, numpy as np; print(envs.__file__); envs.make('SumoAnts-v0').reset(seed=0); "
+            "v = envs.make_vec('RunToGoalAnts-v0', 2, opponent='zoo:1', seed=0); v.reset(seed=0); "
+            "v.step(np.zeros(v.action_space.shape, dtype=np.float32)); "
+            "gymnasium.make('advmujoco/SumoAnts-v0', opponent='zoo:1').reset(seed=0); print('ok')")
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    where, ok = out.stdout.split()[-2:]
+    assert ok == "ok" and where.startswith(str(target)), out.stdout
+
 
 def _distributions(modules) -> set[str]:
     """Distributions that provide the given top-level modules (stdlib and `envs` left out)."""
