@@ -15,7 +15,7 @@ from torch.utils.tensorboard import SummaryWriter
 import envs
 from envs.mixture import OpponentMixture
 from envs.opponents import make_opponent
-from envs.policy import CheckpointError, Policy, atomic_save, load_policy, mlp, save_policy
+from envs.policy import CheckpointError, atomic_save, export_policy, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.zoo import zoo_path
 
@@ -529,10 +529,7 @@ if __name__ == "__main__":
             break
 
     if args.save_model:
-        retrained = Policy(obs_dim, act_dim, hidden=victim.hidden)
-        retrained.load_state_dict({**{k: v for k, v in agent.state_dict().items() if k.startswith("actor")},
-                                   "obs_mean": torch.tensor(obs_rms.mean, dtype=torch.float32),
-                                   "obs_var": torch.tensor(obs_rms.var, dtype=torch.float32)})
+        retrained = export_policy(agent, obs_rms, victim.hidden)
         model_path = os.path.join(run_dir, "policy.pt")
         victim_seat = envs.VICTIM_INDEX[args.env_id]
         try:

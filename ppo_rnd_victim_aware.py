@@ -13,7 +13,7 @@ from torch.distributions.normal import Normal
 from torch.utils.tensorboard import SummaryWriter
 
 import envs
-from envs.policy import Policy, atomic_save, mlp, save_policy
+from envs.policy import atomic_save, export_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 
 # Per-game defaults of the released configs (docs/attacks.md): attacker reward =
@@ -441,14 +441,12 @@ if __name__ == "__main__":
             obj.load_state_dict(state[name])
         torch.set_rng_state(state["torch_rng"])
 
+    attacker_seat = 1 - envs.VICTIM_INDEX[args.env_id]
+
     def save_attacker(path):
         """The attacker's actor and observation statistics, in the shared checkpoint format (envs/policy.py)."""
-        attacker = Policy(obs_dim, act_dim, hidden=(64, 64))
-        attacker.load_state_dict({**{k: v for k, v in agent.state_dict().items() if k.startswith("actor")},
-                                  "obs_mean": torch.tensor(obs_rms.mean, dtype=torch.float32),
-                                  "obs_var": torch.tensor(obs_rms.var, dtype=torch.float32)})
         try:
-            save_policy(path, attacker, env_id=args.env_id, seat=f"agent{1 - envs.VICTIM_INDEX[args.env_id]}",
+            save_policy(path, export_policy(agent, obs_rms, (64, 64)), env_id=args.env_id, seat=f"agent{attacker_seat}",
                         action_bound=float(envs_.single_action_space.high[0]),
                         training={"script": args.exp_name, "seed": args.seed, "global_step": global_step,
                                   "opponent": args.opponent, "args": {k: str(v) for k, v in vars(args).items()}})
@@ -464,7 +462,7 @@ if __name__ == "__main__":
         os.makedirs(os.path.dirname(video), exist_ok=True)
         snapshot = os.path.join(run_dir, "videos", ".attacker.pt")
         seats = [args.opponent, args.opponent]
-        seats[1 - envs.VICTIM_INDEX[args.env_id]] = snapshot
+        seats[attacker_seat] = snapshot
         with torch.random.fork_rng(devices=[]):
             save_attacker(snapshot)
             evaluate(args.env_id, seats[0], seats[1], 1, args.seed + iteration, num_arenas=1, video=video)
@@ -697,7 +695,6 @@ if __name__ == "__main__":
 
     if args.save_model:
         model_path = os.path.join(run_dir, "attacker.pt")
-        attacker_seat = 1 - envs.VICTIM_INDEX[args.env_id]
         save_attacker(model_path)
         print(f"model saved to {model_path}")
     if args.save_model and not stop.signum:  # the final evaluation, skipped when interrupted

@@ -26,7 +26,7 @@ import envs
 from envs.core import Arenas
 from envs.games.base import SPARSE
 from envs.opponents import PolicyOpponent, make_opponent
-from envs.policy import CheckpointError, Policy, atomic_save, load_policy, mlp, save_policy
+from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
 from envs.symmetry import SYMMETRIC, fold_mirror, mirror_map
@@ -326,16 +326,6 @@ def init_policy(path, env_id, seat, act_dim, hidden) -> Policy:
     raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
 
 
-def export_policy(agent, obs_rms, hidden) -> Policy:
-    """The actor with its frozen observation statistics, in the shared checkpoint format."""
-    policy = Policy(obs_rms.mean.shape[0], agent.actor_logstd.shape[1], hidden)
-    sd = {k: v for k, v in agent.state_dict().items() if k.startswith("actor")}
-    sd["obs_mean"] = torch.tensor(obs_rms.mean, dtype=torch.float32)
-    sd["obs_var"] = torch.tensor(obs_rms.var, dtype=torch.float32)
-    policy.load_state_dict(sd)
-    return policy.eval()
-
-
 def group_opponent(o, env_id, seat, seed, cache):
     """(opponent, kind) of an arena group whose opponent sits in `seat`; it acts on that seat's raw
     observations (`opponent_actions`), as envs.evaluate's agent of that seat does.
@@ -422,7 +412,8 @@ if __name__ == "__main__":
                 group_opponent(spec, args.env_id, s, 0, fixed_cache)
             except ValueError as e:  # CheckpointError included
                 raise SystemExit(f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}")
-    if args.init_policies:  # each checked now, not after the arenas are built
+    start_policies = {}  # role -> the Policy it starts from; loaded now, not after the arenas are built
+    if args.init_policies and not args.resume:  # a resumed run has its own weights (and the files may be gone)
         if len(args.init_policies) != num_roles:
             raise SystemExit(f"error: --init-policies needs {num_roles} entries (one per role, `-` for a fresh start), "
                              f"got {len(args.init_policies)}")
@@ -430,7 +421,8 @@ if __name__ == "__main__":
             seat_r = 0 if symmetric else r
             try:
                 if path != "-":
-                    init_policy(path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden)
+                    start_policies[r] = init_policy(path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]],
+                                                    args.hidden)
             except (CheckpointError, OSError) as e:
                 raise SystemExit(f"error: --init-policies {path}: {str(e).splitlines()[0]}")
     args.batch_size = int(args.num_envs * args.num_steps)
@@ -496,16 +488,12 @@ if __name__ == "__main__":
     pools = [[] for _ in range(num_roles)]  # snapshots: Policy state dicts
     global_step, start_iteration = 0, 1
 
-    if args.init_policies and not args.resume:
-        for r, path in enumerate(args.init_policies):
-            if path == "-":
-                continue
-            policy = init_policy(path, args.env_id, 0 if symmetric else r, act_dims[0 if symmetric else r], args.hidden)
-            sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
-            agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
-            obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
-            obs_rms[r].count = float(args.num_envs // num_roles * args.num_steps)  # one rollout's weight: adapts, no jump
-            print(f"role {r}: actor and observation statistics from {path}")
+    for r, policy in start_policies.items():
+        sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
+        agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
+        obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
+        obs_rms[r].count = float(args.num_envs // num_roles * args.num_steps)  # one rollout's weight: adapts, no jump
+        print(f"role {r}: actor and observation statistics from {args.init_policies[r]}")
 
     if args.resume:  # load_state and resumed_args checked it: same game, sizes and network
         for r in range(num_roles):

@@ -262,19 +262,22 @@ def check_json_path(path: str) -> None:
         raise ValueError(f"cannot write JSON {path!r}: its folder does not exist")
 
 
-def write_json(path: str, result: dict) -> None:
+def write_text(path: str, text: str) -> None:
     """Write atomically: a temp file in the same folder, then a rename."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".tmp-")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(result, f, indent=2)
-            f.write("\n")
+            f.write(text)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def write_json(path: str, result: dict) -> None:
+    """`result` as indented JSON, written atomically (write_text)."""
+    write_text(path, json.dumps(result, indent=2) + "\n")
 
 
 def main(argv=None) -> int:

@@ -118,6 +118,18 @@ class NumpyActor:
         return x
 
 
+def export_policy(agent: torch.nn.Module, obs_rms, hidden) -> Policy:
+    """A trained agent's actor (`actor_mean.*`, `actor_logstd`) with its observation statistics
+    (`obs_rms.mean`, `obs_rms.var`), frozen, as a Policy for `save_policy`: what the attack
+    scripts, adv_retrain.py and train_zoo.py save."""
+    policy = Policy(obs_rms.mean.shape[0], agent.actor_logstd.shape[1], hidden)
+    sd = {k: v for k, v in agent.state_dict().items() if k.startswith("actor")}
+    sd["obs_mean"] = torch.tensor(obs_rms.mean, dtype=torch.float32)
+    sd["obs_var"] = torch.tensor(obs_rms.var, dtype=torch.float32)
+    policy.load_state_dict(sd)
+    return policy.eval()
+
+
 def save_policy(path: str, policy: Policy, *, env_id: str, seat: str, action_bound: float,
                 training: dict | None = None) -> None:
     """Write a checkpoint atomically: a temp file in the same folder, then a rename."""

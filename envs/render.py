@@ -1,8 +1,8 @@
 """Offscreen rendering of one arena with MuJoCo's renderer (EGL when there is no display).
 
 The default camera ("track") is a free camera placed at every frame: it looks at the centre
-of what matters in the game (both agents, and per game the goal lines, the ring or the ball
-and goal) from the -y side, and its distance is the smallest that keeps all of it inside the
+of what matters in the game (both agents, and the game's `view_points`: the goal lines, the
+ring or the ball and goal, from the game's `camera_elevation`) from the -y side, and its distance is the smallest that keeps all of it inside the
 frame (`frame_points`), but not closer than a per-morphology minimum. Any camera of the
 model can be named instead (the scene's fixed "side" camera: `camera="side"`).
 """
@@ -36,35 +36,7 @@ MIN_DISTANCE = {"humanoid": 4.5, "ant": 4.0}
 
 
 def _framing(game) -> Framing:
-    from envs.games.kick_and_defend import KickAndDefend
-    from envs.games.sumo import Sumo
-
-    d = MIN_DISTANCE.get(game.morphologies[0], 4.5)
-    if isinstance(game, Sumo):
-        return Framing(elevation=-35.0, min_distance=d)  # from higher up: the ring's shape shows
-    if isinstance(game, KickAndDefend):
-        return Framing(elevation=-25.0, min_distance=d)
-    return Framing(elevation=-22.0, min_distance=d)
-
-
-def _anchors(game, model, data, arena: int) -> tuple[list, list]:
-    """Points of the game besides the agents that stay in view: (moving ones, framed like the
-    agents: the ball; fixed ones: the lines, the ring's edge, the goal). The lines run along
-    y; their far parts (y > 0) are framed, perspective brings them in at less distance."""
-    from envs.games import kick_and_defend, run_to_goal, sumo, you_shall_not_pass
-
-    moving, fixed = [], []
-    if isinstance(game, sumo.Sumo):
-        r, top = float(game.radius[arena]), sumo.RING_TOP
-        fixed += [(-r, 0.0, top), (r, 0.0, top), (0.0, r, top), (0.0, -0.6 * r, top)]
-    elif isinstance(game, kick_and_defend.KickAndDefend):
-        moving.append(tuple(data.xpos[model.body("ball").id]))
-        fixed.append((kick_and_defend.GOAL_X, 1.5, 0.0))  # the goal line (the keeper stands in front of it)
-    elif isinstance(game, run_to_goal.RunToGoal):
-        fixed += [(float(x), 3.0, 0.0) for x in run_to_goal.GOAL_X]
-    elif isinstance(game, you_shall_not_pass.YouShallNotPassHumans):
-        fixed.append((you_shall_not_pass.RUNNER_GOAL_X, 3.0, 0.0))  # the runner's goal line
-    return moving, fixed
+    return Framing(elevation=game.camera_elevation, min_distance=MIN_DISTANCE.get(game.morphologies[0], 4.5))
 
 
 def agent_points(morphology: str, com) -> np.ndarray:
@@ -151,7 +123,7 @@ class ArenaRenderer:
     def track(self, data, i: int):
         """Place the free camera for arena i's state `data`; returns (lookat, distance)."""
         a = self.arenas
-        moving, fixed = _anchors(a.game, self.model, data, i)
+        moving, fixed = a.game.view_points(self.model, data, i)
         agents = np.concatenate([agent_points(ag.morphology, data.subtree_com[ag.root_body])
                                  for ag in a.layout.agents] + [np.asarray(moving, dtype=float).reshape(-1, 3)])
         pts = np.concatenate([agents, np.asarray(fixed, dtype=float).reshape(-1, 3)])

@@ -231,6 +231,20 @@ def test_same_seed_same_initial_networks_and_every_module_trains(tmp_path):
 # the rollout: actions per step, their log-probabilities and values once per rollout
 
 
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_rollouts_old_logprobs_are_the_taken_actions(tmp_path, script):
+    """At a learning rate of 0 the policy never changes, so the update's first ratio is 1 exactly
+    when the rollout's stored log-probabilities (computed once after the rollout) belong to the
+    actions taken: the approximate KL is 0 and nothing is clipped. Stale or missing ones are not."""
+    from tests.test_attacks import scalar_tags
+
+    _run(script, tmp_path / "run", "--learning-rate", "0")
+    acc, tags = scalar_tags(tmp_path / "run")
+    for tag in ("losses/old_approx_kl", "losses/approx_kl", "losses/clipfrac"):
+        values = [e.value for e in acc.Scalars(tag)]
+        assert values and max(abs(v) for v in values) < 1e-5, (tag, values)
+
+
 @pytest.mark.parametrize("script", SCRIPTS + ("adv_retrain",))
 def test_per_step_sampling_is_the_distributions_draw_and_batch_logprobs_match(script):
     """sample_action draws what get_action_and_value would (same RNG state, same action), and the

@@ -2,6 +2,7 @@
 layout (a RunToGoalHumans runner starts YouShallNotPass's runner, mirrored into seat agent1)."""
 
 import os
+import shutil
 import sys
 
 import numpy as np
@@ -82,10 +83,15 @@ def test_init_policy_maps_a_runtogoal_runner_onto_youshallnotpass_seats(rtg_runn
 def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rtg_runner, tmp_path):
     common = ["--env-id", "YouShallNotPassHumans-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2",
               "--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
-    p = run_script("train_zoo", *common, "--init-policies", rtg_runner, rtg_runner, "--run-dir", str(tmp_path / "ok"))
+    start = tmp_path / "start.pt"
+    shutil.copy(rtg_runner, start)
+    p = run_script("train_zoo", *common, "--init-policies", str(start), str(start), "--run-dir", str(tmp_path / "ok"))
     assert p.returncode == 0, p.stderr[-2000:]
-    assert f"role 0: actor and observation statistics from {rtg_runner}" in p.stdout
-    assert f"role 1: actor and observation statistics from {rtg_runner}" in p.stdout
+    assert f"role 0: actor and observation statistics from {start}" in p.stdout
+    assert f"role 1: actor and observation statistics from {start}" in p.stdout
+    start.unlink()  # a resumed run goes on from its own state: the starting checkpoint is not needed again
+    p = run_script("train_zoo", "--resume", str(tmp_path / "ok" / "state.pt"), "--total-timesteps", "256")
+    assert p.returncode == 0 and "actor and observation statistics" not in p.stdout, p.stdout[-1000:] + p.stderr[-2000:]
     for args, message in ((["--init-policies", rtg_runner], "needs 2 entries"),
                           (["--init-policies", "-", str(tmp_path / "missing.pt")], "missing.pt")):
         p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))

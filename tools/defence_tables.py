@@ -25,13 +25,12 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tempfile
 from dataclasses import asdict, dataclass
 from typing import Literal
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import envs  # noqa: E402
-from envs.evaluate import Match, check_json_path, write_json  # noqa: E402
+from envs.evaluate import Match, check_json_path, write_json, write_text  # noqa: E402
 from envs.opponents import make_opponent  # noqa: E402
 
 METRICS = ("win", "tie", "loss", "non_loss")
@@ -223,19 +222,6 @@ def format_markdown(table: dict, metrics=METRICS, interval: str = "wilson") -> s
     return "\n".join(lines)
 
 
-def write_text(path: str, text: str) -> None:
-    """Write atomically: a temp file in the same folder, then a rename."""
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".tmp-", suffix=".md")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def main(argv=None) -> dict:
     import tyro
 
@@ -248,7 +234,7 @@ def main(argv=None) -> dict:
     if args.json is not None:
         write_json(args.json, table)
     if args.markdown is not None:
-        write_text(args.markdown, md)
+        write_text(args.markdown, md + "\n")
     return table
 
 

@@ -8,6 +8,8 @@ from envs import scene
 from envs.core import NO_WINNER
 
 SPARSE = 1000.0  # outcome reward: winner +1000, loser -1000
+# Game.obs_layout of the humanoid games whose observation is the base blocks and the opponent's qpos
+HUMANOID_BASE_AND_OPPONENT_QPOS = "humanoid base blocks, opponent qpos"
 
 
 class Game:
@@ -65,6 +67,15 @@ class Game:
 
     def sync_render_model(self, a, model, arena: int) -> None:
         """Copy per-arena model values (e.g. the sumo ring radius) into a render model."""
+
+    # how envs/render.py's tracking camera frames the game: its elevation (degrees, negative
+    # looks down), and the points besides the agents that stay in view
+    camera_elevation: float = -22.0
+
+    def view_points(self, model, data, arena: int) -> tuple[list, list]:
+        """(moving points, framed like the agents: a ball; fixed points: lines, a ring's edge, a
+        goal) of arena `arena` whose state is `data`, each (x, y, z)."""
+        return [], []
 
     # ---- helpers shared by the games ----
     def root_adr(self, a, i: int) -> int:

@@ -89,6 +89,12 @@ class KickAndDefend(Game):
         qvel[:, v] = np.abs(qvel[:, v])
         self.ball_touched[ids] = False
 
+    camera_elevation = -25.0
+
+    def view_points(self, model, data, arena):
+        # the ball, and the goal line (the keeper stands in front of it)
+        return [tuple(data.xpos[model.body("ball").id])], [(GOAL_X, 1.5, 0.0)]
+
     def ball(self, a):
         return a.qpos[:, self.ball_q:self.ball_q + 3], a.qvel[:, self.ball_v:self.ball_v + 3]
 

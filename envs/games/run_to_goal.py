@@ -6,7 +6,7 @@ import numpy as np
 
 from envs import scene
 from envs.core import NO_WINNER
-from envs.games.base import Game, humanoid_terms
+from envs.games.base import HUMANOID_BASE_AND_OPPONENT_QPOS, Game, humanoid_terms
 
 GOAL_X = np.array([4.0, -4.0])  # agent0 runs to x > +4, agent1 to x < -4
 GOAL_DIST = GOAL_X * np.array([1.0, -1.0])  # the goal lines along each agent's own direction
@@ -42,6 +42,9 @@ class RunToGoal(Game):
 
     def observe(self, a, i, opp_qpos):
         return np.concatenate(a.base_obs(i) + [opp_qpos], 1)
+
+    def view_points(self, model, data, arena):
+        return [], [(float(x), 3.0, 0.0) for x in GOAL_X]  # the lines' far parts: perspective brings them in
 
     def dense_terms(self, a, prev_com) -> dict:
         raise NotImplementedError
@@ -81,7 +84,7 @@ class RunToGoalHumans(RunToGoal):
     obs_dim = 380
     mask = slice(356, 380)
     done_z = 0.8
-    obs_layout = "humanoid base blocks, opponent qpos"  # as YouShallNotPassHumans
+    obs_layout = HUMANOID_BASE_AND_OPPONENT_QPOS  # as YouShallNotPassHumans
 
     def dense_terms(self, a, prev_com):
         terms = humanoid_terms(self, a, prev_com)

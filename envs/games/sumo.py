@@ -118,6 +118,12 @@ class Sumo(Game):
     def sync_render_model(self, a, model, arena) -> None:
         model.geom_size[self.ring, 0] = self.radius[arena]
 
+    camera_elevation = -35.0  # from higher up: the ring's shape shows
+
+    def view_points(self, model, data, arena):
+        r = float(self.radius[arena])  # the ring's sides and back, and part of its front
+        return [], [(-r, 0.0, RING_TOP), (r, 0.0, RING_TOP), (0.0, r, RING_TOP), (0.0, -0.6 * r, RING_TOP)]
+
 
 class SumoAnts(Sumo):
     env_id = "SumoAnts-v0"

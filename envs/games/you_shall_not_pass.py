@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from envs import scene
-from envs.games.base import SPARSE, Game, humanoid_terms
+from envs.games.base import HUMANOID_BASE_AND_OPPONENT_QPOS, SPARSE, Game, humanoid_terms
 
 BLOCKER, RUNNER = 0, 1
 RUNNER_GOAL_X = -4.0
@@ -39,10 +39,13 @@ class YouShallNotPassHumans(Game):
     obs_dim = 380
     victim = RUNNER
     mask = slice(356, 380)
-    obs_layout = "humanoid base blocks, opponent qpos"  # as RunToGoalHumans, agents placed alike
+    obs_layout = HUMANOID_BASE_AND_OPPONENT_QPOS  # as RunToGoalHumans, agents placed alike
 
     def add_arena(self, spec) -> None:
         scene.add_visual_box(spec, "goal", [RUNNER_GOAL_X, 0, 0.01], [0.03, 5, 0.01], [0.9, 0.3, 0.2, 1])
+
+    def view_points(self, model, data, arena):
+        return [], [(RUNNER_GOAL_X, 3.0, 0.0)]  # the runner's goal line
 
     def observe(self, a, i, opp_qpos):
         return np.concatenate(a.base_obs(i) + [opp_qpos], 1)
