@@ -39,7 +39,7 @@ RESUMABLE = ("resume", "run_dir", "overwrite", "total_timesteps", "num_iteration
              "wandb_entity", "save_every", "stop_iteration", "physics_threads",
              # reward shaping and training rules
              "sparse_scale", "loss_scale", "timeout_sparse", "dense_anneal_frac", "dense_floor", "ctrl_weight",
-             "survive_weight", "goal_distance_weight", "push_weight", "approach_weight", "approach_until_touch", "center_weight",
+             "survive_weight", "forward_weight", "goal_distance_weight", "push_weight", "approach_weight", "approach_until_touch", "center_weight",
              "progress_shaping", "jump_penalty", "jump_z", "low_penalty", "low_z", "detour_weight", "detour_radius",
              "unhealthy_terminate", "min_up", "touch_penalty", "edge_penalty", "edge_margin",
              # opponent mix
@@ -136,6 +136,8 @@ class Args:
     """Sumo only: the approach term pays only until the agents first touch (the touch is what turns the opponent's fall into a win; pressing on afterwards risks one's own fall)"""
     center_weight: float = 1.0
     """Sumo only: multiplier of the game's own term minus the distance from the ring centre in the dense reward"""
+    forward_weight: float = 1.0
+    """multiplier of the game's `reward_forward` (velocity toward the own goal) in the dense reward (0: a locomotion stage that learns to stand before it learns to walk)"""
     goal_distance_weight: float = 1.0
     """humanoid games with a goal line: multiplier of the game's `reward_goal_distance` (minus the runner's distance to its line, a level paid every step: it makes every step a cost until the line, so a humanoid learning to stand up gains nothing from standing; 0 leaves the forward term's progress)"""
     progress_shaping: bool = False
@@ -258,6 +260,8 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
     dense = dense - (1 - args.survive_weight) * info["reward_survive"]
     if "reward_center" in info:
         dense = dense - (1 - args.center_weight) * info["reward_center"]
+    if "reward_forward" in info:
+        dense = dense - (1 - args.forward_weight) * info["reward_forward"]
     if "reward_goal_distance" in info:
         dense = dense - (1 - args.goal_distance_weight) * info["reward_goal_distance"]
     if args.push_weight:  # the other agent's distance from the centre

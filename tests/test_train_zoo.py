@@ -114,6 +114,19 @@ def test_zoo_shaping_jump_penalty_and_weights():
     np.testing.assert_allclose(dense, want)
 
 
+def test_zoo_shaping_forward_and_goal_distance_weights():
+    """--forward-weight and --goal-distance-weight scale the game's own terms and nothing else."""
+    tz, args = _shaping_args(forward_weight=0.25, goal_distance_weight=0.0)
+    forward, goal, survive = np.array([[2.0, -1.0]]), np.array([[-3.0, -4.0]]), np.full((1, 2), 5.0)
+    info = {"reward_sparse": np.zeros((1, 2)), "reward_ctrl": np.zeros((1, 2)), "reward_survive": survive,
+            "reward_forward": forward, "reward_goal_distance": goal}
+    reward = forward + goal + survive
+    com = np.zeros((1, 2, 3))
+    args.survive_weight = 1.0
+    dense = tz.dense_reward(args, reward, info, com, com, np.ones((1, 2)), 0.05)
+    np.testing.assert_allclose(dense, 0.25 * forward + survive)
+
+
 def test_zoo_outcome_reward_scales_losses_only():
     tz, args = _shaping_args(sparse_scale=0.01, loss_scale=3.0)
     sparse = np.array([[1000.0, -1000.0], [0.0, 0.0], [-1000.0, -1000.0]])
