@@ -43,3 +43,34 @@ def test_profile_env_step_names_every_stage():
     assert r.returncode == 0, r.stderr[-3000:]
     for stage in ("physics", "victim", "judge", "observe", "refresh", "engine rest", "vector rest"):
         assert f"  {stage} " in r.stdout, stage
+
+
+def test_update_cost_counts_the_scripts_networks():
+    """The update's multiply-adds come from the scripts' own networks: RND reads the raw observation in
+    ppo_rnd_raw and the surrogate's last hidden layer in ppo_rnd_victim_aware."""
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import torch
+    import update_cost
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small networks: threads only add waiting, more so on a busy machine
+    try:
+        _check_update_cost(update_cost)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _check_update_cost(update_cost):
+    obs_dim, act_dim = 30, 4
+    mlp64 = obs_dim * 64 + 64 * 64  # the body of a 64-64 MLP
+    for script, rnd_in in (("ppo_valuediff.py", None), ("ppo_rnd_raw.py", obs_dim), ("ppo_rnd_victim_aware.py", 256)):
+        mod = update_cost.load(script)
+        a = mod.Args()
+        trained, forward_only = update_cost.networks(mod, a, obs_dim, act_dim)
+        got = {name: update_cost.macs(m) for name, m, _ in trained + forward_only}
+        want = {"agent": 2 * mlp64 + 64 * act_dim + 64, "victim_value": obs_dim * 256 + 256 * 256 + 256}
+        if rnd_in is not None:
+            rnd = rnd_in * a.rnd_hidden + a.rnd_hidden * a.rnd_out
+            want.update({"int_critic": mlp64 + 64, "rnd.predictor": rnd, "rnd.target": rnd})
+        assert got == want, script
+    assert update_cost.replay(trained, forward_only, batch=64, minibatch=32, epochs=1) > 0
