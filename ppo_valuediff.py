@@ -189,8 +189,10 @@ class RewardScaler:
 
 
 def compute_gae(rewards, values, dones, next_value, next_done, gamma, gae_lambda):
-    """GAE over a (T, N) rollout; dones[t] = 1 where obs[t] starts a new episode."""
-    advantages = torch.zeros_like(rewards)
+    """GAE over a (T, N) rollout; dones[t] = 1 where obs[t] starts a new episode. CleanRL's loop, on numpy views
+    of the tensors: an op on a row of N costs about a fifth of torch's there, and the result is bitwise the same."""
+    rewards, values, dones, next_value, next_done = (x.numpy() for x in (rewards, values, dones, next_value, next_done))
+    advantages = np.zeros_like(rewards)
     lastgaelam = 0
     num_steps = rewards.shape[0]
     for t in reversed(range(num_steps)):
@@ -202,7 +204,8 @@ def compute_gae(rewards, values, dones, next_value, next_done, gamma, gae_lambda
             nextvalues = values[t + 1]
         delta = rewards[t] + gamma * nextvalues * nextnonterminal - values[t]
         advantages[t] = lastgaelam = delta + gamma * gae_lambda * nextnonterminal * lastgaelam
-    return advantages, advantages + values
+    advantages = torch.from_numpy(advantages)
+    return advantages, advantages + torch.from_numpy(values)
 
 
 def value_loss(newvalue, b_values, b_returns, clip_coef, clip_vloss):
