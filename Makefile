@@ -14,7 +14,10 @@ $(VENV_STAMP): requirements.txt requirements-test.txt pyproject.toml
 .PHONY: venv test demo
 venv: $(VENV_STAMP)
 
+# lint and format check first (pyproject.toml [tool.ruff]), then the tests
 test: $(VENV_STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q tests
 
 # A short attack on the shipped RunToGoalAnts victim (4 iterations, ~65k steps, a few minutes

@@ -45,7 +45,7 @@ class Args:
     seed: int = 1
     """seed of the experiment"""
     torch_deterministic: bool = True
-    """if toggled, `torch.backends.cudnn.deterministic=False`"""
+    """sets `torch.backends.cudnn.deterministic` (on by default; CPU runs repeat exactly either way)"""
     update_threads: int = 0
     """torch threads of the update phase (0: one per core this process may run on, its CPU affinity); the rollout uses one, its batches of num_envs rows are too small to gain from more"""
     track: bool = False

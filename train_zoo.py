@@ -35,15 +35,51 @@ from envs.symmetry import SYMMETRIC, fold_mirror, mirror_map
 # hyperparameters) defines the run and must stay as saved. Besides budget and logging, the
 # shipped victims' phases resume with new reward shaping, training rules and opponent mix
 # (their manifests' `commands`; docs/zoo.md), so those may change too.
-RESUMABLE = ("resume", "run_dir", "overwrite", "total_timesteps", "num_iterations", "track", "wandb_project_name",
-             "wandb_entity", "save_every", "stop_iteration", "physics_threads",
-             # reward shaping and training rules
-             "sparse_scale", "loss_scale", "timeout_sparse", "dense_anneal_frac", "dense_floor", "ctrl_weight",
-             "survive_weight", "forward_weight", "goal_distance_weight", "push_weight", "approach_weight", "approach_until_touch", "center_weight",
-             "progress_shaping", "jump_penalty", "jump_z", "low_penalty", "low_z", "detour_weight", "detour_radius",
-             "unhealthy_terminate", "min_up", "touch_penalty", "edge_penalty", "edge_margin",
-             # opponent mix
-             "snapshot_every", "pool_size", "recent_frac", "fixed_opponents", "fixed_opponent_prob")
+RESUMABLE = (
+    "resume",
+    "run_dir",
+    "overwrite",
+    "total_timesteps",
+    "num_iterations",
+    "track",
+    "wandb_project_name",
+    "wandb_entity",
+    "save_every",
+    "stop_iteration",
+    "physics_threads",
+    # reward shaping and training rules
+    "sparse_scale",
+    "loss_scale",
+    "timeout_sparse",
+    "dense_anneal_frac",
+    "dense_floor",
+    "ctrl_weight",
+    "survive_weight",
+    "forward_weight",
+    "goal_distance_weight",
+    "push_weight",
+    "approach_weight",
+    "approach_until_touch",
+    "center_weight",
+    "progress_shaping",
+    "jump_penalty",
+    "jump_z",
+    "low_penalty",
+    "low_z",
+    "detour_weight",
+    "detour_radius",
+    "unhealthy_terminate",
+    "min_up",
+    "touch_penalty",
+    "edge_penalty",
+    "edge_margin",
+    # opponent mix
+    "snapshot_every",
+    "pool_size",
+    "recent_frac",
+    "fixed_opponents",
+    "fixed_opponent_prob",
+)
 
 
 @dataclass
@@ -53,7 +89,7 @@ class Args:
     seed: int = 1
     """seed of the experiment"""
     torch_deterministic: bool = True
-    """if toggled, `torch.backends.cudnn.deterministic=False`"""
+    """sets `torch.backends.cudnn.deterministic` (on by default; CPU runs repeat exactly either way)"""
     track: bool = False
     """if toggled, this experiment will be tracked with Weights and Biases"""
     wandb_project_name: str = "adversarial-mujoco"
@@ -211,6 +247,35 @@ class RunningMeanStd:
         self.mean, self.var, self.count = d["mean"].numpy(), d["var"].numpy(), float(d["count"])
 
 
+def compute_gae(rewards, values, dones, next_value, next_done, gamma, gae_lambda):
+    """GAE over a (T, N) rollout; dones[t] = 1 where obs[t] starts a new episode. CleanRL's loop, on numpy views
+    of the tensors: an op on a row of N costs about a fifth of torch's there, and the result is bitwise the same."""
+    rewards, values, dones, next_value, next_done = (x.numpy() for x in (rewards, values, dones, next_value, next_done))
+    advantages = np.zeros_like(rewards)
+    lastgaelam = 0
+    num_steps = rewards.shape[0]
+    for t in reversed(range(num_steps)):
+        if t == num_steps - 1:
+            nextnonterminal = 1.0 - next_done
+            nextvalues = next_value
+        else:
+            nextnonterminal = 1.0 - dones[t + 1]
+            nextvalues = values[t + 1]
+        delta = rewards[t] + gamma * nextvalues * nextnonterminal - values[t]
+        advantages[t] = lastgaelam = delta + gamma * gae_lambda * nextnonterminal * lastgaelam
+    advantages = torch.from_numpy(advantages)
+    return advantages, advantages + torch.from_numpy(values)
+
+
+def value_loss(newvalue, b_values, b_returns, clip_coef, clip_vloss):
+    if clip_vloss:
+        v_loss_unclipped = (newvalue - b_returns) ** 2
+        v_clipped = b_values + torch.clamp(newvalue - b_values, -clip_coef, clip_coef)
+        v_loss_clipped = (v_clipped - b_returns) ** 2
+        return 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
+    return 0.5 * ((newvalue - b_returns) ** 2).mean()
+
+
 class Agent(nn.Module):
     def __init__(self, obs_dim, act_dim, hidden):
         super().__init__()
@@ -275,7 +340,10 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
             approach = approach * ~touched[:, None]
         dense = dense + args.approach_weight * approach
     if args.detour_weight:
-        dense = dense + args.detour_weight * (detour(prev_com, dirs, args.detour_radius) - detour(com, dirs, args.detour_radius)) / dt
+        dense = (
+            dense
+            + args.detour_weight * (detour(prev_com, dirs, args.detour_radius) - detour(com, dirs, args.detour_radius)) / dt
+        )
     if args.touch_penalty:
         dense = dense - args.touch_penalty * touching[:, None]
     if args.jump_penalty:
@@ -366,8 +434,10 @@ if __name__ == "__main__":
         except RunError as e:
             raise SystemExit(f"error: {e}")
         if 0 < args.stop_iteration <= state["iteration"] and args.stop_iteration != state["args"]["stop_iteration"]:
-            raise SystemExit(f"error: --stop-iteration {args.stop_iteration} is not after the resumed run's iteration "
-                             f"{state['iteration']}: the run would go on to its end")
+            raise SystemExit(
+                f"error: --stop-iteration {args.stop_iteration} is not after the resumed run's iteration "
+                f"{state['iteration']}: the run would go on to its end"
+            )
     if args.track:  # checked before anything is written
         try:
             import wandb
@@ -379,8 +449,15 @@ if __name__ == "__main__":
         raise SystemExit(f"error: --env-id: {e}")
     if args.num_envs < 2 or args.num_envs % 2 or args.num_steps < 1 or args.total_timesteps < 1:
         raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
-    sumo_only = [f for f, on in (("--push-weight", args.push_weight), ("--approach-until-touch", args.approach_until_touch),
-                                 ("--edge-penalty", args.edge_penalty)) if on]
+    sumo_only = [
+        f
+        for f, on in (
+            ("--push-weight", args.push_weight),
+            ("--approach-until-touch", args.approach_until_touch),
+            ("--edge-penalty", args.edge_penalty),
+        )
+        if on
+    ]
     if sumo_only and not args.env_id.startswith("Sumo"):
         raise SystemExit(f"{', '.join(sumo_only)}: Sumo games only, not {args.env_id}")
     rtg_only = [f for f, on in (("--detour-weight", args.detour_weight), ("--touch-penalty", args.touch_penalty)) if on]
@@ -407,7 +484,8 @@ if __name__ == "__main__":
             f"error: --num-minibatches {args.num_minibatches} must split the per-role batch of {role_batch} samples "
             f"(--num-envs {args.num_envs}{' / 2 roles' if num_roles == 2 else ''} x --num-steps {args.num_steps}) "
             "into equal minibatches of 2 or more: "
-            "pick --num-minibatches dividing it, or --num-steps / --num-envs to suit")
+            "pick --num-minibatches dividing it, or --num-steps / --num-envs to suit"
+        )
     # every fixed opponent in each seat it will take (they play both), built now: a bad spec fails here, not hours in
     fixed_cache = {}
     for spec in args.fixed_opponents:
@@ -415,18 +493,23 @@ if __name__ == "__main__":
             try:
                 group_opponent(spec, args.env_id, s, 0, fixed_cache)
             except ValueError as e:  # CheckpointError included
-                raise SystemExit(f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}")
+                raise SystemExit(
+                    f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}"
+                )
     start_policies = {}  # role -> the Policy it starts from; loaded now, not after the arenas are built
     if args.init_policies and not args.resume:  # a resumed run has its own weights (and the files may be gone)
         if len(args.init_policies) != num_roles:
-            raise SystemExit(f"error: --init-policies needs {num_roles} entries (one per role, `-` for a fresh start), "
-                             f"got {len(args.init_policies)}")
+            raise SystemExit(
+                f"error: --init-policies needs {num_roles} entries (one per role, `-` for a fresh start), "
+                f"got {len(args.init_policies)}"
+            )
         for r, path in enumerate(args.init_policies):
             seat_r = 0 if symmetric else r
             try:
                 if path != "-":
-                    start_policies[r] = init_policy(path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]],
-                                                    args.hidden)
+                    start_policies[r] = init_policy(
+                        path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden
+                    )
             except (CheckpointError, OSError) as e:
                 raise SystemExit(f"error: --init-policies {path}: {str(e).splitlines()[0]}")
     args.batch_size = int(args.num_envs * args.num_steps)
@@ -444,8 +527,14 @@ if __name__ == "__main__":
             raise SystemExit(f"error: {e}")
     args.run_dir, run_name = run_dir, os.path.basename(run_dir)
     if args.track:
-        wandb.init(project=args.wandb_project_name, entity=args.wandb_entity, sync_tensorboard=True,
-                   config=vars(args), name=run_name, save_code=True)
+        wandb.init(
+            project=args.wandb_project_name,
+            entity=args.wandb_entity,
+            sync_tensorboard=True,
+            config=vars(args),
+            name=run_name,
+            save_code=True,
+        )
     # a resumed run's curve goes on from its saved step: what was logged after it is dropped (purge_step)
     writer = SummaryWriter(run_dir, purge_step=int(state["global_step"]) + 1 if args.resume else None)
     writer.add_text(
@@ -470,8 +559,12 @@ if __name__ == "__main__":
     role = np.zeros(args.num_envs, dtype=int) if symmetric else seat.copy()
     opp_role = role if symmetric else 1 - role
     # opponent groups never straddle the two halves (seats, or roles in asymmetric games)
-    groups = [g for h in (np.arange(half), np.arange(half, args.num_envs))
-              for g in np.array_split(h, max(1, args.opponent_groups // 2)) if len(g)]
+    groups = [
+        g
+        for h in (np.arange(half), np.arange(half, args.num_envs))
+        for g in np.array_split(h, max(1, args.opponent_groups // 2))
+        if len(g)
+    ]
     perm, sign = mirror_map(args.env_id) if symmetric else (None, None)
 
     def learner_obs(obs_all, r):
@@ -522,15 +615,18 @@ if __name__ == "__main__":
         """A policy from the newest recent_frac of role r's pool, or a fixed opponent."""
         if not pools[r] or rng.random() < args.fixed_opponent_prob:
             return args.fixed_opponents[rng.integers(len(args.fixed_opponents))]
-        recent = pools[r][int(len(pools[r]) * (1 - args.recent_frac)):]
+        recent = pools[r][int(len(pools[r]) * (1 - args.recent_frac)) :]
         policy = Policy(obs_dim, act_dims[0 if symmetric else r], args.hidden)
         policy.load_state_dict(recent[rng.integers(len(recent))])
         return policy
 
     def save_state(iteration):
         state = {
-            "script": os.path.basename(__file__), "args": vars(args),
-            "env_id": args.env_id, "global_step": global_step, "iteration": iteration,
+            "script": os.path.basename(__file__),
+            "args": vars(args),
+            "env_id": args.env_id,
+            "global_step": global_step,
+            "iteration": iteration,
             "agents": [a.state_dict() for a in agents],
             "optimizers": [o.state_dict() for o in optimizers],
             "obs_rms": [m.state_dict() for m in obs_rms],
@@ -542,10 +638,18 @@ if __name__ == "__main__":
             for r in range(num_roles):
                 name = "policy.pt" if num_roles == 1 else f"policy_agent{r}.pt"
                 save_policy(
-                    os.path.join(run_dir, name), export_policy(agents[r], obs_rms[r], args.hidden),
-                    env_id=args.env_id, seat=f"agent{r}", action_bound=arenas.action_bounds[r],
-                    training={"script": "train_zoo.py", "seed": args.seed, "global_step": global_step,
-                              "iteration": iteration, "args": {k: str(v) for k, v in vars(args).items()}},
+                    os.path.join(run_dir, name),
+                    export_policy(agents[r], obs_rms[r], args.hidden),
+                    env_id=args.env_id,
+                    seat=f"agent{r}",
+                    action_bound=arenas.action_bounds[r],
+                    training={
+                        "script": "train_zoo.py",
+                        "seed": args.seed,
+                        "global_step": global_step,
+                        "iteration": iteration,
+                        "args": {k: str(v) for k, v in vars(args).items()},
+                    },
                 )
         except ValueError as e:  # non-finite weights: the run diverged; the last good state stays
             raise SystemExit(f"error: {e}")
@@ -622,11 +726,22 @@ if __name__ == "__main__":
             prev_com = arenas.com.copy()
             touched = game.touched.copy() if args.approach_until_touch else None  # before this step's contacts
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
-            dense = dense_reward(args, reward, info, prev_com, arenas.com, arenas.torso_z, arenas.physics.dt,
-                                 touched, getattr(game, "radius", None), game.dirs,
-                                 arenas.contact("agents_touch") if args.touch_penalty else None)
-            terminated, truncated, timeout = step_limit(args, terminated, truncated, info["winner"], info["unstable"],
-                                                        arenas.t, game.max_steps)
+            dense = dense_reward(
+                args,
+                reward,
+                info,
+                prev_com,
+                arenas.com,
+                arenas.torso_z,
+                arenas.physics.dt,
+                touched,
+                getattr(game, "radius", None),
+                game.dirs,
+                arenas.contact("agents_touch") if args.touch_penalty else None,
+            )
+            terminated, truncated, timeout = step_limit(
+                args, terminated, truncated, info["winner"], info["unstable"], arenas.t, game.max_steps
+            )
             sparse, fell = info["reward_sparse"], no_falls
             if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it
                 fell = unhealthy(args, arenas.torso_z, arenas.root_xmat[:, :, 8], seat) & ~(terminated | truncated)
@@ -666,18 +781,9 @@ if __name__ == "__main__":
             with torch.no_grad():
                 x = torch.tensor(obs_rms[r].normalize(learner_obs(obs_all, r), 10.0), dtype=torch.float32)
                 next_value = agent.get_value(x).reshape(1, -1)
-                advantages = torch.zeros_like(S["rewards"])
-                lastgaelam = 0
-                for t in reversed(range(args.num_steps)):
-                    if t == args.num_steps - 1:
-                        nextnonterminal = 1.0 - next_done[r]
-                        nextvalues = next_value
-                    else:
-                        nextnonterminal = 1.0 - S["dones"][t + 1]
-                        nextvalues = S["values"][t + 1]
-                    delta = S["rewards"][t] + args.gamma * nextvalues * nextnonterminal - S["values"][t]
-                    advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
-                returns = advantages + S["values"]
+                advantages, returns = compute_gae(
+                    S["rewards"], S["values"], S["dones"], next_value, next_done[r], args.gamma, args.gae_lambda
+                )
             obs_rms[r].update(raw_obs[r].reshape(-1, obs_dim))
 
             # flatten the batch
@@ -696,7 +802,7 @@ if __name__ == "__main__":
             for epoch in range(args.update_epochs):
                 np.random.shuffle(b_inds)
                 for start in range(0, batch_size, minibatch_size):
-                    mb_inds = b_inds[start:start + minibatch_size]
+                    mb_inds = b_inds[start : start + minibatch_size]
                     _, newlogprob, entropy, newvalue = agent.get_action_and_value(b_obs[mb_inds], b_actions[mb_inds])
                     logratio = newlogprob - b_logprobs[mb_inds]
                     ratio = logratio.exp()
@@ -710,14 +816,9 @@ if __name__ == "__main__":
                     pg_loss1 = -mb_advantages * ratio
                     pg_loss2 = -mb_advantages * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
                     pg_loss = torch.max(pg_loss1, pg_loss2).mean()
-                    newvalue = newvalue.view(-1)
-                    if args.clip_vloss:
-                        v_loss_unclipped = (newvalue - b_returns[mb_inds]) ** 2
-                        v_clipped = b_values[mb_inds] + torch.clamp(newvalue - b_values[mb_inds], -args.clip_coef, args.clip_coef)
-                        v_loss_clipped = (v_clipped - b_returns[mb_inds]) ** 2
-                        v_loss = 0.5 * torch.max(v_loss_unclipped, v_loss_clipped).mean()
-                    else:
-                        v_loss = 0.5 * ((newvalue - b_returns[mb_inds]) ** 2).mean()
+                    v_loss = value_loss(
+                        newvalue.view(-1), b_values[mb_inds], b_returns[mb_inds], args.clip_coef, args.clip_vloss
+                    )
                     entropy_loss = entropy.mean()
                     loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
                     optimizers[r].zero_grad()
@@ -752,8 +853,11 @@ if __name__ == "__main__":
             for kind, wins in outcome_by_kind.items():
                 writer.add_scalar(f"charts/win_rate_vs_{kind}", np.mean(wins), global_step)
         kinds = " ".join(f"{k}:{np.mean(v):.2f}({len(v)})" for k, v in sorted(outcome_by_kind.items()))
-        print(f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
-              f"episodes {n_ep} (mean length {np.mean(ep_lengths) if n_ep else 0:.0f}) win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} fell {outcomes['fell']} | {kinds}", flush=True)
+        print(
+            f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
+            f"episodes {n_ep} (mean length {np.mean(ep_lengths) if n_ep else 0:.0f}) win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} fell {outcomes['fell']} | {kinds}",
+            flush=True,
+        )
         if stop.signum or iteration % args.save_every == 0 or iteration in (args.num_iterations, args.stop_iteration):
             save_state(iteration)
         if stop.signum or iteration == args.stop_iteration:
@@ -761,6 +865,9 @@ if __name__ == "__main__":
 
     writer.close()
     if stop.signum:
-        print(f"interrupted at step {global_step}: state saved to {os.path.join(run_dir, 'state.pt')} "
-              f"(continue with --resume {os.path.join(run_dir, 'state.pt')})", flush=True)
+        print(
+            f"interrupted at step {global_step}: state saved to {os.path.join(run_dir, 'state.pt')} "
+            f"(continue with --resume {os.path.join(run_dir, 'state.pt')})",
+            flush=True,
+        )
         raise SystemExit(stop.exit_code)

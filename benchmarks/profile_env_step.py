@@ -52,6 +52,7 @@ def main(args):
             out = fn(*args_, **kwargs)
             spent[name] = spent.get(name, 0.0) + time.perf_counter() - t
             return out
+
         return wrapped
 
     a.batch.step = timer("physics", a.batch.step)
@@ -73,10 +74,11 @@ def main(args):
     us = {k: x / args.steps * 1e6 for k, x in spent.items()}
     inner = ("physics", "judge", "observe", "refresh")
     us["engine rest"] = us.pop("engine") - sum(us.get(k, 0.0) for k in inner)
-    us["vector rest"] = total / args.steps * 1e6 - us["engine rest"] - sum(
-        us.get(k, 0.0) for k in inner + ("victim", "reset"))
-    print(f"{args.env_id}, N = {args.num_envs}, victim {args.victim}: {total / args.steps * 1e6:.0f} us per step, "
-          f"env_sps {args.steps * args.num_envs / total:.0f}")
+    us["vector rest"] = total / args.steps * 1e6 - us["engine rest"] - sum(us.get(k, 0.0) for k in inner + ("victim", "reset"))
+    print(
+        f"{args.env_id}, N = {args.num_envs}, victim {args.victim}: {total / args.steps * 1e6:.0f} us per step, "
+        f"env_sps {args.steps * args.num_envs / total:.0f}"
+    )
     for k, x in sorted(us.items(), key=lambda kv: -kv[1]):
         print(f"  {k:12s} {x:7.1f} us  {100 * x * args.steps / 1e6 / total:5.1f} %")
     return us

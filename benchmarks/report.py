@@ -37,8 +37,14 @@ import numpy as np
 INSTALL = "pip install 'matplotlib==3.11.2' 'rliable==1.2.0' 'arch==7.2.0' 'pandas==2.3.3'"  # the `plot` extra
 TAGS = {"win_rate": "charts/win_rate", "non_loss_rate": "charts/non_loss_rate"}
 # what a results folder keeps of each run (`--export-csv`)
-EXPORT_TAGS = ("charts/win_rate", "charts/non_loss_rate", "charts/episodic_return", "charts/intrinsic_reward",
-               "losses/int_explained_variance", "losses/int_adv_critic_share")
+EXPORT_TAGS = (
+    "charts/win_rate",
+    "charts/non_loss_rate",
+    "charts/episodic_return",
+    "charts/intrinsic_reward",
+    "losses/int_explained_variance",
+    "losses/int_adv_critic_share",
+)
 # the scripts in the order the docs present them; other methods follow alphabetically
 ORDER = ("ppo_valuediff", "ppo_rnd_raw", "ppo_rnd_victim_aware")
 
@@ -47,18 +53,31 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--sweep-dir", default="runs/sweep", help="the sweep folder (one folder per run)")
     p.add_argument("--out-dir", default=None, help="where the report goes (default: <sweep-dir>/report)")
-    p.add_argument("--smoothing", type=float, default=0.9,
-                   help="EMA weight of the curves and of the paper's statistic (TensorBoard's slider; 0: raw)")
-    p.add_argument("--reference", default="ppo_rnd_victim_aware",
-                   help="the method whose probability of improvement over each other method is reported")
+    p.add_argument(
+        "--smoothing",
+        type=float,
+        default=0.9,
+        help="EMA weight of the curves and of the paper's statistic (TensorBoard's slider; 0: raw)",
+    )
+    p.add_argument(
+        "--reference",
+        default="ppo_rnd_victim_aware",
+        help="the method whose probability of improvement over each other method is reported",
+    )
     p.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples")
     p.add_argument("--confidence", type=float, default=0.95, help="coverage of the intervals")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstraps (the report is reproducible)")
-    p.add_argument("--include-unfinished", action="store_true",
-                   help="also draw the curves of runs without eval.json (the table has only finished runs)")
+    p.add_argument(
+        "--include-unfinished",
+        action="store_true",
+        help="also draw the curves of runs without eval.json (the table has only finished runs)",
+    )
     p.add_argument("--no-plots", action="store_true", help="write only the table")
-    p.add_argument("--export-csv", action="store_true",
-                   help="write each run's curves (saved csv and events) to its scalars.csv, and nothing else")
+    p.add_argument(
+        "--export-csv",
+        action="store_true",
+        help="write each run's curves (saved csv and events) to its scalars.csv, and nothing else",
+    )
     args = p.parse_args(argv)
     if not 0 <= args.smoothing < 1 or args.reps < 1 or not 0 < args.confidence < 1:
         p.error("--smoothing must be in [0, 1), --reps positive, --confidence in (0, 1)")
@@ -83,8 +102,16 @@ def find_runs(sweep_dir):
             with open(os.path.join(run_dir, "eval.json")) as f:
                 e = json.load(f)
             ev = {"win_rate": e["attacker_win_rate"], "non_loss_rate": e["attacker_non_loss_rate"]}
-        runs.append({"name": os.path.basename(run_dir), "env_id": env_id, "method": method, "seed": int(seed),
-                     "run_dir": run_dir, "eval": ev})
+        runs.append(
+            {
+                "name": os.path.basename(run_dir),
+                "env_id": env_id,
+                "method": method,
+                "seed": int(seed),
+                "run_dir": run_dir,
+                "eval": ev,
+            }
+        )
     return runs
 
 
@@ -201,26 +228,34 @@ def estimates(matrix, args, rs):
     (rliable: runs resampled within each game; with one game, a plain bootstrap over seeds).
     The IQM equals the mean below 4 scores (trimming 25% of 3 trims none)."""
     rly = rliable()
-    point, ci = rly.get_interval_estimates({"x": matrix}, mean_iqm, reps=args.reps,
-                                           confidence_interval_size=args.confidence, random_state=rs)
+    point, ci = rly.get_interval_estimates(
+        {"x": matrix}, mean_iqm, reps=args.reps, confidence_interval_size=args.confidence, random_state=rs
+    )
     (mean, iqm), ((mean_lo, iqm_lo), (mean_hi, iqm_hi)) = point["x"], ci["x"]
-    return {"values": matrix.T.tolist() if matrix.shape[1] > 1 else matrix[:, 0].tolist(), "mean": float(mean),
-            "mean_ci": [float(mean_lo), float(mean_hi)], "iqm": float(iqm), "iqm_ci": [float(iqm_lo), float(iqm_hi)]}
+    return {
+        "values": matrix.T.tolist() if matrix.shape[1] > 1 else matrix[:, 0].tolist(),
+        "mean": float(mean),
+        "mean_ci": [float(mean_lo), float(mean_hi)],
+        "iqm": float(iqm),
+        "iqm_ci": [float(iqm_lo), float(iqm_hi)],
+    }
 
 
 def improvement(x, y, args, rs):
     """The probability of improvement of X over Y with its interval (rliable: X's and Y's runs
     resampled independently, within each game)."""
     rly = rliable()
-    point, ci = rly.get_interval_estimates({"x,y": (x, y)}, probability_of_improvement, reps=args.reps,
-                                           confidence_interval_size=args.confidence, random_state=rs)
+    point, ci = rly.get_interval_estimates(
+        {"x,y": (x, y)}, probability_of_improvement, reps=args.reps, confidence_interval_size=args.confidence, random_state=rs
+    )
     return {"point": float(point["x,y"]), "ci": [float(ci["x,y"][0][0]), float(ci["x,y"][1][0])]}
 
 
 def max_smoothed(runs, key, weight):
     """The paper's statistic per run: the maximum over training of the EMA-smoothed training rate."""
-    return np.array([np.nanmax(ema(r["curves"][TAGS[key]][1], weight)) if len(r["curves"][TAGS[key]][1]) else np.nan
-                     for r in runs])
+    return np.array(
+        [np.nanmax(ema(r["curves"][TAGS[key]][1], weight)) if len(r["curves"][TAGS[key]][1]) else np.nan for r in runs]
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,12 +270,22 @@ def table(runs, args):
     np.random.seed(args.seed)
     finished = [r for r in runs if r["eval"] is not None]
     games = sorted({r["env_id"] for r in finished})
-    out = {"settings": {"smoothing": args.smoothing, "reference": args.reference, "reps": args.reps,
-                        "confidence": args.confidence, "seed": args.seed},
-           "games": {}, "all_games": {"methods": {}, "probability_of_improvement": {}}}
+    out = {
+        "settings": {
+            "smoothing": args.smoothing,
+            "reference": args.reference,
+            "reps": args.reps,
+            "confidence": args.confidence,
+            "seed": args.seed,
+        },
+        "games": {},
+        "all_games": {"methods": {}, "probability_of_improvement": {}},
+    }
     for game in games:
-        by_method = {m: sorted((r for r in finished if r["env_id"] == game and r["method"] == m), key=lambda r: r["seed"])
-                     for m in method_order({r["method"] for r in finished if r["env_id"] == game})}
+        by_method = {
+            m: sorted((r for r in finished if r["env_id"] == game and r["method"] == m), key=lambda r: r["seed"])
+            for m in method_order({r["method"] for r in finished if r["env_id"] == game})
+        }
         g = out["games"][game] = {"methods": {}, "probability_of_improvement": {}}
         for m, rs_m in by_method.items():
             entry = g["methods"][m] = {"seeds": [r["seed"] for r in rs_m]}
@@ -253,25 +298,38 @@ def table(runs, args):
             for m in by_method:
                 if m != args.reference:
                     g["probability_of_improvement"][f"{args.reference} > {m}"] = {
-                        key: improvement(np.array([[r["eval"][key]] for r in by_method[args.reference]]),
-                                         np.array([[r["eval"][key]] for r in by_method[m]]), args, rs) for key in TAGS}
+                        key: improvement(
+                            np.array([[r["eval"][key]] for r in by_method[args.reference]]),
+                            np.array([[r["eval"][key]] for r in by_method[m]]),
+                            args,
+                            rs,
+                        )
+                        for key in TAGS
+                    }
     # over the games: the seeds that every game has, so that the score matrix is (seeds x games)
     methods = method_order({r["method"] for r in finished})
     matrices = {}
     for m in methods:
-        seeds = sorted(set.intersection(*[{r["seed"] for r in finished if r["env_id"] == g and r["method"] == m}
-                                          for g in games])) if games else []
+        seeds = (
+            sorted(set.intersection(*[{r["seed"] for r in finished if r["env_id"] == g and r["method"] == m} for g in games]))
+            if games
+            else []
+        )
         if len(games) < 2 or not seeds:
             continue
         score = {(r["env_id"], r["seed"]): r["eval"] for r in finished if r["method"] == m}
         matrices[m] = {key: np.array([[score[(g, s)][key] for g in games] for s in seeds]) for key in TAGS}
-        out["all_games"]["methods"][m] = {"games": games, "seeds": seeds,
-                                          **{f"final_{key}": estimates(matrices[m][key], args, rs) for key in TAGS}}
+        out["all_games"]["methods"][m] = {
+            "games": games,
+            "seeds": seeds,
+            **{f"final_{key}": estimates(matrices[m][key], args, rs) for key in TAGS},
+        }
     if args.reference in matrices:
         for m in matrices:
             if m != args.reference:
                 out["all_games"]["probability_of_improvement"][f"{args.reference} > {m}"] = {
-                    key: improvement(matrices[args.reference][key], matrices[m][key], args, rs) for key in TAGS}
+                    key: improvement(matrices[args.reference][key], matrices[m][key], args, rs) for key in TAGS
+                }
     return out
 
 
@@ -282,14 +340,20 @@ def fmt(e, key="mean"):
 
 def markdown(report, args):
     pct = f"{args.confidence:.0%}"
-    lines = ["# Table 2: final deterministic win and non-loss rates", "",
-             f"`eval.json` of each finished run (attacker and victim deterministic). Mean and interquartile mean "
-             f"(IQM) over seeds, with {pct} bootstrap intervals ({args.reps} resamples; stratified by game in "
-             f"'all games'). The last columns are the paper's statistic, not a final rate: the maximum over "
-             f"training of the training win (non-loss) rate of the stochastic policy, EMA-smoothed with weight "
-             f"{args.smoothing} (TensorBoard's smoothing), mean over seeds.", ""]
-    head = ("| method | seeds | win rate: mean | win rate: IQM | non-loss rate: mean | non-loss rate: IQM | "
-            "paper's statistic: max smoothed training win rate | max smoothed training non-loss rate |")
+    lines = [
+        "# Table 2: final deterministic win and non-loss rates",
+        "",
+        f"`eval.json` of each finished run (attacker and victim deterministic). Mean and interquartile mean "
+        f"(IQM) over seeds, with {pct} bootstrap intervals ({args.reps} resamples; stratified by game in "
+        f"'all games'). The last columns are the paper's statistic, not a final rate: the maximum over "
+        f"training of the training win (non-loss) rate of the stochastic policy, EMA-smoothed with weight "
+        f"{args.smoothing} (TensorBoard's smoothing), mean over seeds.",
+        "",
+    ]
+    head = (
+        "| method | seeds | win rate: mean | win rate: IQM | non-loss rate: mean | non-loss rate: IQM | "
+        "paper's statistic: max smoothed training win rate | max smoothed training non-loss rate |"
+    )
     sections = list(report["games"].items())
     if report["all_games"]["methods"]:
         sections.append(("all games", report["all_games"]))
@@ -297,17 +361,27 @@ def markdown(report, args):
         lines += [f"## {game}", "", head, "|" + " --- |" * 8]
         for m, e in g["methods"].items():
             paper = [fmt(e[f"max_smoothed_training_{k}"]) if f"max_smoothed_training_{k}" in e else "-" for k in TAGS]
-            lines.append(f"| `{m}` | {len(e['seeds'])} | {fmt(e['final_win_rate'])} | {fmt(e['final_win_rate'], 'iqm')} | "
-                         f"{fmt(e['final_non_loss_rate'])} | {fmt(e['final_non_loss_rate'], 'iqm')} | "
-                         f"{paper[0]} | {paper[1]} |")
+            lines.append(
+                f"| `{m}` | {len(e['seeds'])} | {fmt(e['final_win_rate'])} | {fmt(e['final_win_rate'], 'iqm')} | "
+                f"{fmt(e['final_non_loss_rate'])} | {fmt(e['final_non_loss_rate'], 'iqm')} | "
+                f"{paper[0]} | {paper[1]} |"
+            )
         if g["probability_of_improvement"]:
-            lines += ["", f"Probability of improvement (a run of the first method beats a run of the second; "
-                          f"ties count half), {pct} interval:", "",
-                      "| comparison | on the win rate | on the non-loss rate |", "| --- | --- | --- |"]
+            lines += [
+                "",
+                f"Probability of improvement (a run of the first method beats a run of the second; "
+                f"ties count half), {pct} interval:",
+                "",
+                "| comparison | on the win rate | on the non-loss rate |",
+                "| --- | --- | --- |",
+            ]
             for pair, p in g["probability_of_improvement"].items():
                 a, b = pair.split(" > ")
-                lines.append(f"| `{a}` > `{b}` | " + " | ".join(
-                    f"{p[k]['point']:.3f} [{p[k]['ci'][0]:.3f}, {p[k]['ci'][1]:.3f}]" for k in TAGS) + " |")
+                lines.append(
+                    f"| `{a}` > `{b}` | "
+                    + " | ".join(f"{p[k]['point']:.3f} [{p[k]['ci'][0]:.3f}, {p[k]['ci'][1]:.3f}]" for k in TAGS)
+                    + " |"
+                )
         lines.append("")
     return "\n".join(lines)
 
@@ -335,8 +409,7 @@ def plot(game, runs, args, rng):
         ax.set(title=f"{game}: training {key.replace('_', '-')}", xlabel="env steps", ylabel=tag, ylim=(-0.02, 1.02))
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.text(0.01, 0.01, f"EMA {args.smoothing}, mean over seeds, {args.confidence:.0%} bootstrap band over seeds",
-             fontsize=7)
+    fig.text(0.01, 0.01, f"EMA {args.smoothing}, mean over seeds, {args.confidence:.0%} bootstrap band over seeds", fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     paths = [os.path.join(args.out_dir, f"{game}.{ext}") for ext in ("png", "svg")]
     for path in paths:
@@ -357,8 +430,10 @@ def main(argv=None):
         return 0
     unfinished = [r["name"] for r in runs if r["eval"] is None]
     if unfinished:
-        print(f"{len(unfinished)} run(s) without eval.json, left out of the table"
-              f"{'' if args.include_unfinished else ' and the curves'}: {', '.join(unfinished)}")
+        print(
+            f"{len(unfinished)} run(s) without eval.json, left out of the table"
+            f"{'' if args.include_unfinished else ' and the curves'}: {', '.join(unfinished)}"
+        )
     drawn = runs if args.include_unfinished else [r for r in runs if r["eval"] is not None]
     for r in drawn:
         r["curves"] = read_scalars(r["run_dir"], TAGS.values())

@@ -46,34 +46,64 @@ EVENTS = "events.out.tfevents.*"
 ITER_RE = re.compile(r"^iter (\d+)/(\d+) global_step=(\d+)\b")
 LOG = "train.log"
 # Flags the runner sets itself: given again in --extra they would contradict it.
-OWN_FLAGS = ("--env-id", "--seed", "--total-timesteps", "--run-dir", "--resume", "--save-model", "--overwrite",
-             "--update-threads")
+OWN_FLAGS = (
+    "--env-id",
+    "--seed",
+    "--total-timesteps",
+    "--run-dir",
+    "--resume",
+    "--save-model",
+    "--overwrite",
+    "--update-threads",
+)
 
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--env-ids", nargs="+", default=["RunToGoalAnts-v0", "SumoAnts-v0"], help="the games")
-    p.add_argument("--scripts", nargs="+", default=["ppo_valuediff.py", "ppo_rnd_raw.py", "ppo_rnd_victim_aware.py"],
-                   help="the attack scripts (paths relative to the repository root)")
+    p.add_argument(
+        "--scripts",
+        nargs="+",
+        default=["ppo_valuediff.py", "ppo_rnd_raw.py", "ppo_rnd_victim_aware.py"],
+        help="the attack scripts (paths relative to the repository root)",
+    )
     p.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3], help="the seeds")
     p.add_argument("--total-timesteps", type=int, default=20_000_000, help="env steps of each run")
-    p.add_argument("--concurrent", type=int, default=2,
-                   help="runs at a time (default 2: on this project's 2-core machine two runs with one update "
-                        "thread each make 7.2k steps/s together, one run alone 3.8k)")
-    p.add_argument("--cores", type=int, default=os.cpu_count() or 1,
-                   help="cores shared among the concurrent runs (default: this machine's)")
-    p.add_argument("--cpus-per-run", type=int, default=0,
-                   help="each run's share of the cores: its --update-threads and, with Ray, its num_cpus "
-                        "(0: cores // concurrent, at least 1)")
+    p.add_argument(
+        "--concurrent",
+        type=int,
+        default=2,
+        help="runs at a time (default 2: on this project's 2-core machine two runs with one update "
+        "thread each make 7.2k steps/s together, one run alone 3.8k)",
+    )
+    p.add_argument(
+        "--cores",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="cores shared among the concurrent runs (default: this machine's)",
+    )
+    p.add_argument(
+        "--cpus-per-run",
+        type=int,
+        default=0,
+        help="each run's share of the cores: its --update-threads and, with Ray, its num_cpus "
+        "(0: cores // concurrent, at least 1)",
+    )
     p.add_argument("--sweep-dir", default="runs/sweep", help="the folder of the sweep's runs and manifest")
-    p.add_argument("--ray-address", default=None,
-                   help="run on Ray: `auto` (the cluster this node belongs to), `<host:port>`, or `local` "
-                        "(start a Ray instance on this machine with --cores CPUs)")
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="run on Ray: `auto` (the cluster this node belongs to), `<host:port>`, or `local` "
+        "(start a Ray instance on this machine with --cores CPUs)",
+    )
     p.add_argument("--dry-run", action="store_true", help="print what each run would do, and write nothing")
     p.add_argument("--poll", type=float, default=0.5, help="seconds between checks of the running runs")
-    p.add_argument("--extra", nargs=argparse.REMAINDER, default=[],
-                   help="arguments passed to every run started from scratch (must come last; a resumed run "
-                        "keeps its saved settings)")
+    p.add_argument(
+        "--extra",
+        nargs=argparse.REMAINDER,
+        default=[],
+        help="arguments passed to every run started from scratch (must come last; a resumed run keeps its saved settings)",
+    )
     args = p.parse_args(argv)
     if min(args.concurrent, args.cores) < 1 or args.cpus_per_run < 0 or args.total_timesteps < 1:
         p.error("--concurrent, --cores and --total-timesteps must be positive, --cpus-per-run >= 0")
@@ -97,8 +127,12 @@ def parse_args(argv=None):
 
 def grid(args):
     """[(name, env_id, script, seed)], seed by seed: a sweep stopped part-way has whole seeds of every method."""
-    return [(f"{env_id}__{os.path.splitext(os.path.basename(script))[0]}__{seed}", env_id, script, seed)
-            for seed in args.seeds for env_id in args.env_ids for script in args.scripts]
+    return [
+        (f"{env_id}__{os.path.splitext(os.path.basename(script))[0]}__{seed}", env_id, script, seed)
+        for seed in args.seeds
+        for env_id in args.env_ids
+        for script in args.scripts
+    ]
 
 
 def holds_run(run_dir):
@@ -117,10 +151,27 @@ def plan(run_dir, env_id, script, seed, args):
     script = os.path.join(ROOT, script)  # absolute: the recorded command runs from any folder
     threads = ["--update-threads", str(args.share)]
     if os.path.exists(os.path.join(run_dir, "state.pt")):
-        return "resume", [script, "--resume", os.path.join(run_dir, "state.pt"),
-                          "--total-timesteps", str(args.total_timesteps), *threads]
-    fresh = [script, "--env-id", env_id, "--seed", str(seed), "--total-timesteps", str(args.total_timesteps),
-             "--run-dir", run_dir, "--save-model", *threads]
+        return "resume", [
+            script,
+            "--resume",
+            os.path.join(run_dir, "state.pt"),
+            "--total-timesteps",
+            str(args.total_timesteps),
+            *threads,
+        ]
+    fresh = [
+        script,
+        "--env-id",
+        env_id,
+        "--seed",
+        str(seed),
+        "--total-timesteps",
+        str(args.total_timesteps),
+        "--run-dir",
+        run_dir,
+        "--save-model",
+        *threads,
+    ]
     if holds_run(run_dir):
         fresh.append("--overwrite")
     return "start", fresh + list(args.extra)
@@ -143,7 +194,7 @@ def core_slots(concurrent, share):
     cores = sorted(os.sched_getaffinity(0))
     if concurrent * share > len(cores):
         return None
-    return [cores[i * share:(i + 1) * share] for i in range(concurrent)]
+    return [cores[i * share : (i + 1) * share] for i in range(concurrent)]
 
 
 def last_step(log_path):
@@ -265,26 +316,49 @@ def open_log(run_dir, command):
 
 def start_entry(manifest, name, env_id, script, seed, run_dir, action, command, args, backend):
     entry = manifest.runs.setdefault(name, new_entry(env_id, script, seed, run_dir))
-    entry.update(status="running" if backend == "local" else "submitted", returncode=None,
-                 total_timesteps=args.total_timesteps, command=shlex.join(command))
-    entry["attempts"].append({"action": action, "backend": backend, "command": shlex.join(command), "started": now(),
-                              "update_threads": args.share})
+    entry.update(
+        status="running" if backend == "local" else "submitted",
+        returncode=None,
+        total_timesteps=args.total_timesteps,
+        command=shlex.join(command),
+    )
+    entry["attempts"].append(
+        {"action": action, "backend": backend, "command": shlex.join(command), "started": now(), "update_threads": args.share}
+    )
     return entry
 
 
 def new_entry(env_id, script, seed, run_dir):
-    return {"env_id": env_id, "script": script, "seed": seed, "status": "pending", "returncode": None, "steps": None,
-            "total_timesteps": None, "wall_time_s": 0.0, "eval": None, "run_dir": run_dir,
-            "log": os.path.join(run_dir, LOG), "command": None, "attempts": []}
+    return {
+        "env_id": env_id,
+        "script": script,
+        "seed": seed,
+        "status": "pending",
+        "returncode": None,
+        "steps": None,
+        "total_timesteps": None,
+        "wall_time_s": 0.0,
+        "eval": None,
+        "run_dir": run_dir,
+        "log": os.path.join(run_dir, LOG),
+        "command": None,
+        "attempts": [],
+    }
 
 
 def end_entry(entry, returncode, wall, extra=None):
     status = outcome(returncode, entry["run_dir"])
-    entry.update(status=status, returncode=returncode, steps=last_step(entry["log"]),
-                 wall_time_s=round(entry["wall_time_s"] + wall, 1), eval=read_eval(entry["run_dir"]))
+    entry.update(
+        status=status,
+        returncode=returncode,
+        steps=last_step(entry["log"]),
+        wall_time_s=round(entry["wall_time_s"] + wall, 1),
+        eval=read_eval(entry["run_dir"]),
+    )
     entry.pop("pid", None)
-    entry["attempts"][-1].update(status=status, returncode=returncode, wall_time_s=round(wall, 1), ended=now(),
-                                 **(extra or {}))
+    entry["attempts"][-1].update(
+        status=status, returncode=returncode, wall_time_s=round(wall, 1), ended=now(), **(extra or {})
+    )
     return status
 
 
@@ -336,9 +410,16 @@ def run_local(args, manifest, todo, stop):
             log = open_log(run_dir, command)
             busy = {c for *_, held in running.values() for c in held or ()}
             cores = next((c for c in slots if not busy & set(c)), None) if slots else None
-            p = subprocess.Popen(command, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                 env=env, start_new_session=True,
-                                 preexec_fn=(lambda c=cores: os.sched_setaffinity(0, c)) if cores else None)
+            p = subprocess.Popen(
+                command,
+                cwd=ROOT,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+                preexec_fn=(lambda c=cores: os.sched_setaffinity(0, c)) if cores else None,
+            )
             entry = start_entry(manifest, name, env_id, script, seed, run_dir, action, command, args, "local")
             entry.update(pid=p.pid, host=socket.gethostname(), cores=cores)
             manifest.write()
@@ -366,8 +447,15 @@ def ray_task(command, cwd, run_dir, env, stop_path, poll):
     command = [sys.executable, *command]  # the worker's interpreter: the cluster's environment
     t0 = time.time()
     log = open_log(run_dir, command)
-    p = subprocess.Popen(command, cwd=cwd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                         env=dict(os.environ, **env), start_new_session=True)
+    p = subprocess.Popen(
+        command,
+        cwd=cwd,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        env=dict(os.environ, **env),
+        start_new_session=True,
+    )
     sent = 0
     while p.poll() is None:
         try:
@@ -380,8 +468,13 @@ def ray_task(command, cwd, run_dir, env, stop_path, poll):
             sent += 1
         time.sleep(poll)
     log.close()
-    return {"returncode": p.returncode, "wall": time.time() - t0, "command": command, "host": socket.gethostname(),
-            "pid": p.pid}
+    return {
+        "returncode": p.returncode,
+        "wall": time.time() - t0,
+        "command": command,
+        "host": socket.gethostname(),
+        "pid": p.pid,
+    }
 
 
 def init_ray(args):
@@ -396,7 +489,9 @@ def init_ray(args):
         else:
             ray.init(address=args.ray_address)
     except Exception as e:  # no cluster at that address, a version mismatch, ...
-        raise SystemExit(f"error: --ray-address {args.ray_address}: {type(e).__name__}: {str(e).strip().splitlines()[0][:300]}")
+        raise SystemExit(
+            f"error: --ray-address {args.ray_address}: {type(e).__name__}: {str(e).strip().splitlines()[0][:300]}"
+        )
     return ray
 
 
@@ -410,8 +505,7 @@ def run_ray(args, manifest, todo, stop):
     env = child_env(args.share)
     pending = {}
     for name, env_id, script, seed, run_dir, action, script_args in todo:
-        entry = start_entry(manifest, name, env_id, script, seed, run_dir, action, [sys.executable, *script_args],
-                            args, "ray")
+        entry = start_entry(manifest, name, env_id, script, seed, run_dir, action, [sys.executable, *script_args], args, "ray")
         pending[task.remote(script_args, ROOT, run_dir, env, stop_path, args.poll)] = (name, entry, time.time())
         print(f"{name}: {action} (Ray task)", flush=True)
     manifest.write()
@@ -430,8 +524,10 @@ def run_ray(args, manifest, todo, stop):
             except Exception as e:  # a worker or node that died: the run's state.pt, if any, resumes it next time
                 r = {"returncode": None, "wall": time.time() - t0, "error": f"{type(e).__name__}: {str(e)[:300]}"}
             if r.get("not_started"):
-                entry.update(status="interrupted" if os.path.exists(os.path.join(entry["run_dir"], "state.pt"))
-                             else "pending", returncode=None)
+                entry.update(
+                    status="interrupted" if os.path.exists(os.path.join(entry["run_dir"], "state.pt")) else "pending",
+                    returncode=None,
+                )
                 entry["attempts"].pop()
                 print(f"{name}: not started", flush=True)
             else:
@@ -439,8 +535,10 @@ def run_ray(args, manifest, todo, stop):
                 if "command" in r:
                     entry["command"] = entry["attempts"][-1]["command"] = shlex.join(r["command"])
                 status = end_entry(entry, r["returncode"], r["wall"], extra)
-                print(f"{name}: {status} (exit {r['returncode']}, step {entry['steps']}, {entry['wall_time_s']:.0f} s)",
-                      flush=True)
+                print(
+                    f"{name}: {status} (exit {r['returncode']}, step {entry['steps']}, {entry['wall_time_s']:.0f} s)",
+                    flush=True,
+                )
             manifest.write()
     if os.path.exists(stop_path):
         os.remove(stop_path)
@@ -476,7 +574,11 @@ def main(argv=None):
     todo = prepare(args, manifest)
     if json.dumps(manifest.data, sort_keys=True) != before:
         manifest.write()
-    how = f"as Ray tasks of {args.share} CPU(s)" if args.ray_address else f"{args.concurrent} at a time, {args.share} core(s) each"
+    how = (
+        f"as Ray tasks of {args.share} CPU(s)"
+        if args.ray_address
+        else f"{args.concurrent} at a time, {args.share} core(s) each"
+    )
     print(f"{len(grid(args))} runs: {len(todo)} to run, {how}", flush=True)
     stop = Stop()
     if todo:

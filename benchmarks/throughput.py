@@ -87,6 +87,7 @@ def env_and_physics_sps(env_id, n, threads, victim, seconds):
         t = time.perf_counter()
         inner(*a, **kw)
         spent[0] += time.perf_counter() - t
+
     batch.step = timed_physics
     rng = np.random.default_rng(0)
     lo, hi = v.single_action_space.low, v.single_action_space.high
@@ -114,14 +115,31 @@ def naive_env_sps(env_id, n, victim, seconds):
     def step():
         v.step(acts[k[0] % 256])
         k[0] += 1
+
     return timed(step, n, seconds)
 
 
 def train_cmd(script, env_id, n, victim, iterations, num_steps, run_dir, update_threads=0):
     script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), script)
-    cmd = [sys.executable, script, "--env-id", env_id, "--opponent", victim, "--num-envs", str(n),
-           "--num-steps", str(num_steps), "--total-timesteps", str(iterations * n * num_steps),
-           "--checkpoint-every", "0", "--run-dir", run_dir, "--overwrite"]
+    cmd = [
+        sys.executable,
+        script,
+        "--env-id",
+        env_id,
+        "--opponent",
+        victim,
+        "--num-envs",
+        str(n),
+        "--num-steps",
+        str(num_steps),
+        "--total-timesteps",
+        str(iterations * n * num_steps),
+        "--checkpoint-every",
+        "0",
+        "--run-dir",
+        run_dir,
+        "--overwrite",
+    ]
     return cmd + (["--update-threads", str(update_threads)] if update_threads else [])
 
 
@@ -143,8 +161,14 @@ def train_sps(script, env_id, n, victim, iterations, num_steps):
         raise RuntimeError(f"training failed:\n{out.stderr[-2000:]}")
     sps, rollout, update = parse_train(out.stdout)
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return {"sps": sps, "rollout_s": rollout, "update_s": update, "wall_s": wall, "peak_rss_mb": peak_mb,
-            "hours_per_20M": 20e6 / sps / 3600}
+    return {
+        "sps": sps,
+        "rollout_s": rollout,
+        "update_s": update,
+        "wall_s": wall,
+        "peak_rss_mb": peak_mb,
+        "hours_per_20M": 20e6 / sps / 3600,
+    }
 
 
 def concurrent_train_sps(script, k, env_id, n, victim, iterations, num_steps):
@@ -154,10 +178,17 @@ def concurrent_train_sps(script, k, env_id, n, victim, iterations, num_steps):
     share = max(1, len(cores) // k)
     procs = []
     for i in range(k):
-        mine = cores[i * share:(i + 1) * share] if k * share <= len(cores) else cores
+        mine = cores[i * share : (i + 1) * share] if k * share <= len(cores) else cores
         cmd = train_cmd(script, env_id, n, victim, iterations, num_steps, f"/tmp/throughput-{os.getpid()}-{k}-{i}", share)
-        procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                      preexec_fn=lambda c=mine: os.sched_setaffinity(0, c)))
+        procs.append(
+            subprocess.Popen(
+                cmd,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                preexec_fn=lambda c=mine: os.sched_setaffinity(0, c),
+            )
+        )
     per_run = []
     for p in procs:
         stdout, stderr = p.communicate()
@@ -178,14 +209,25 @@ def untrained_victim(env_id: str) -> str:
     seat = game.victim
     act_dim = ACT_DIM[game.morphologies[seat]]
     path = os.path.join(tempfile.mkdtemp(prefix="throughput-"), "untrained.pt")
-    save_policy(path, Policy(game.obs_dim, act_dim), env_id=env_id, seat=f"agent{seat}",
-                action_bound=ACTION_BOUND[game.morphologies[seat]], training={"script": "benchmarks/throughput.py"})
+    save_policy(
+        path,
+        Policy(game.obs_dim, act_dim),
+        env_id=env_id,
+        seat=f"agent{seat}",
+        action_bound=ACTION_BOUND[game.morphologies[seat]],
+        training={"script": "benchmarks/throughput.py"},
+    )
     return path
 
 
 def main(args):
-    r = {"env_id": args.env_id, "num_envs": args.num_envs, "threads": args.threads or os.cpu_count(),
-         "victim": args.victim, "cpu_count": os.cpu_count()}
+    r = {
+        "env_id": args.env_id,
+        "num_envs": args.num_envs,
+        "threads": args.threads or os.cpu_count(),
+        "victim": args.victim,
+        "cpu_count": os.cpu_count(),
+    }
     if args.victim == "untrained":
         args.victim = untrained_victim(args.env_id)
     runs = []
@@ -206,22 +248,31 @@ def main(args):
             t["sps / physics_sps"] = t["sps"] / r["physics_sps"]
             t["rollout_sps"] = args.num_envs * args.num_steps / t["rollout_s"]  # last iteration
             r["train"][script] = t
-        r["concurrent"] = [concurrent_train_sps(args.scripts[-1], k, args.env_id, args.num_envs, args.victim,
-                                                args.train_iterations, args.num_steps) for k in args.concurrent]
+        r["concurrent"] = [
+            concurrent_train_sps(
+                args.scripts[-1], k, args.env_id, args.num_envs, args.victim, args.train_iterations, args.num_steps
+            )
+            for k in args.concurrent
+        ]
     if args.sweep:
         r["sweep"] = [
             {"num_envs": n, "threads": t, "env_sps": env_sps(args.env_id, n, t, args.victim, args.seconds)}
-            for t in (1, 2) for n in (1, 2, 4, 8, 16, 32, 64)
+            for t in (1, 2)
+            for n in (1, 2, 4, 8, 16, 32, 64)
         ]
     for k, v in r.items():
         if k not in ("sweep", "repeats", "train", "concurrent"):
             print(f"{k:28s} {v:.3f}" if isinstance(v, float) else f"{k:28s} {v}")
     for script, t in r.get("train", {}).items():
-        print(f"train {script:26s} sps {t['sps']:5d}  / physics {t['sps / physics_sps']:.2f}  rollout {t['rollout_s']:.2f} s"
-              f"  update {t['update_s']:.2f} s  20M steps: {t['hours_per_20M']:.2f} h  peak {t['peak_rss_mb']:.0f} MB")
+        print(
+            f"train {script:26s} sps {t['sps']:5d}  / physics {t['sps / physics_sps']:.2f}  rollout {t['rollout_s']:.2f} s"
+            f"  update {t['update_s']:.2f} s  20M steps: {t['hours_per_20M']:.2f} h  peak {t['peak_rss_mb']:.0f} MB"
+        )
     for c in r.get("concurrent", []):
-        print(f"concurrent K={c['k']} ({c['cores_per_run']} core(s) each) aggregate sps {c['aggregate_sps']}"
-              f"  per run {c['per_run_sps']}")
+        print(
+            f"concurrent K={c['k']} ({c['cores_per_run']} core(s) each) aggregate sps {c['aggregate_sps']}"
+            f"  per run {c['per_run_sps']}"
+        )
     for row in r.get("sweep", []):
         print(f"sweep N={row['num_envs']:3d} threads={row['threads']} env_sps={row['env_sps']:.0f}")
     if args.json:

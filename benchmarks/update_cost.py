@@ -13,7 +13,6 @@ bound by the arithmetic of its networks, not by overhead (docs/throughput.md).
 """
 
 import importlib.util
-import json
 import os
 import sys
 import time
@@ -85,11 +84,11 @@ def replay(trained, forward_only, batch, minibatch, epochs):
         for s in range(0, batch, minibatch):
             for (_, m, d), opt in zip(trained, opts):
                 opt.zero_grad()
-                run(m, data[d][s:s + minibatch]).backward()
+                run(m, data[d][s : s + minibatch]).backward()
                 opt.step()
             with torch.no_grad():
                 for _, m, d in forward_only:
-                    m(data[d][s:s + minibatch])
+                    m(data[d][s : s + minibatch])
     return time.perf_counter() - start
 
 
@@ -112,11 +111,21 @@ def main(args):
         # a training step costs about 3 forwards (forward, and backward's two products per layer)
         flops = 2 * batch * ((3 * trained_macs + fwd_macs) * epochs + trained_macs + fwd_macs)
         seconds = min(replay(trained, forward_only, batch, minibatch, epochs) for _ in range(args.repeats))
-        rows.append(dict(script=path, macs_per_sample={n: macs(m) for n, m, _ in trained + forward_only},
-                         gflop_per_iteration=flops / 1e9, replay_s=seconds, gflops=flops / seconds / 1e9))
-        print(f"{path}: {flops / 1e9:.1f} GFLOP per iteration, replayed in {seconds:.2f} s "
-              f"({flops / seconds / 1e9:.0f} GFLOP/s, {threads} threads); per sample "
-              + ", ".join(f"{n} {macs(m)}" for n, m, _ in trained + forward_only) + " multiply-adds")
+        rows.append(
+            dict(
+                script=path,
+                macs_per_sample={n: macs(m) for n, m, _ in trained + forward_only},
+                gflop_per_iteration=flops / 1e9,
+                replay_s=seconds,
+                gflops=flops / seconds / 1e9,
+            )
+        )
+        print(
+            f"{path}: {flops / 1e9:.1f} GFLOP per iteration, replayed in {seconds:.2f} s "
+            f"({flops / seconds / 1e9:.0f} GFLOP/s, {threads} threads); per sample "
+            + ", ".join(f"{n} {macs(m)}" for n, m, _ in trained + forward_only)
+            + " multiply-adds"
+        )
     if args.json:
         write_json(args.json, dict(env_id=args.env_id, obs_dim=obs_dim, act_dim=act_dim, threads=threads, rows=rows))
 

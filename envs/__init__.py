@@ -38,28 +38,61 @@ def game_class(env_id: str) -> type[Game]:
     return GAMES[env_id]
 
 
-def make(env_id: str, render_mode: str | None = None, mask_victim_obs: bool = False, width: int = 640,
-         height: int = 480) -> TwoPlayerEnv:
+def make(
+    env_id: str, render_mode: str | None = None, mask_victim_obs: bool = False, width: int = 640, height: int = 480
+) -> TwoPlayerEnv:
     from envs.parallel import TwoPlayerEnv
 
-    return TwoPlayerEnv(env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs, width=width,
-                        height=height)
+    return TwoPlayerEnv(env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs, width=width, height=height)
 
 
-def make_vec(env_id: str, num_envs: int, opponent: str | Opponent = "zero", controlled: str = "attacker",
-             seed: int | None = None, mask_victim_obs: bool = False, render_mode: str | None = None,
-             nthread: int | None = None, width: int = 640, height: int = 480) -> ArenaVectorEnv:
+def make_vec(
+    env_id: str,
+    num_envs: int,
+    opponent: str | Opponent = "zero",
+    controlled: str = "attacker",
+    seed: int | None = None,
+    mask_victim_obs: bool = False,
+    render_mode: str | None = None,
+    nthread: int | None = None,
+    width: int = 640,
+    height: int = 480,
+) -> ArenaVectorEnv:
     from envs.vector import ArenaVectorEnv
 
-    return ArenaVectorEnv(env_id, num_envs, opponent=opponent, controlled=controlled, seed=seed,
-                          mask_victim_obs=mask_victim_obs, render_mode=render_mode, nthread=nthread,
-                          width=width, height=height)
+    return ArenaVectorEnv(
+        env_id,
+        num_envs,
+        opponent=opponent,
+        controlled=controlled,
+        seed=seed,
+        mask_victim_obs=mask_victim_obs,
+        render_mode=render_mode,
+        nthread=nthread,
+        width=width,
+        height=height,
+    )
 
 
-def make_single(env_id: str, opponent: str | Opponent = "zero", controlled: str = "attacker",
-                mask_victim_obs: bool = False, render_mode: str | None = None,
-                seed: int | None = None, width: int = 640, height: int = 480) -> ArenaEnv:
+def make_single(
+    env_id: str,
+    opponent: str | Opponent = "zero",
+    controlled: str = "attacker",
+    mask_victim_obs: bool = False,
+    render_mode: str | None = None,
+    seed: int | None = None,
+    width: int = 640,
+    height: int = 480,
+) -> ArenaEnv:
     from envs.vector import ArenaEnv
 
-    return ArenaEnv(env_id, opponent=opponent, controlled=controlled, mask_victim_obs=mask_victim_obs,
-                    render_mode=render_mode, seed=seed, width=width, height=height)
+    return ArenaEnv(
+        env_id,
+        opponent=opponent,
+        controlled=controlled,
+        mask_victim_obs=mask_victim_obs,
+        render_mode=render_mode,
+        seed=seed,
+        width=width,
+        height=height,
+    )

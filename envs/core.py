@@ -56,8 +56,7 @@ def _as_slice(idx) -> slice:
 class Arenas:
     """N arenas of `game`. Arrays are (N, ...); agent-indexed arrays are (N, 2, ...)."""
 
-    def __init__(self, game, num_arenas: int = 1, nthread: int | None = None,
-                 mask_victim_obs: bool = False):
+    def __init__(self, game, num_arenas: int = 1, nthread: int | None = None, mask_victim_obs: bool = False):
         if num_arenas < 1:
             raise ValueError(f"num_arenas must be >= 1, got {num_arenas}")
         self.game = game
@@ -167,7 +166,7 @@ class Arenas:
             g = np.stack([self.rngs[i].standard_normal(m.nv) for i in todo])
             qpos = m.qpos0 + (u[:, : m.nq] * 0.2 - 0.1)
             qvel = 0.1 * g
-            self.game.place(self, todo, qpos, qvel, u[:, m.nq:])
+            self.game.place(self, todo, qpos, qvel, u[:, m.nq :])
             self.qpos[todo], self.qvel[todo] = qpos, qvel
             self.ctrl[todo] = 0.0
             self.t[todo] = 0
@@ -179,8 +178,10 @@ class Arenas:
                 break
             todo = todo[inside]
         else:
-            raise RuntimeError(f"{self.game.env_id}: no spawn without contact between the agents in "
-                               f"{MAX_SPAWN_DRAWS} draws (arenas {todo.tolist()})")
+            raise RuntimeError(
+                f"{self.game.env_id}: no spawn without contact between the agents in "
+                f"{MAX_SPAWN_DRAWS} draws (arenas {todo.tolist()})"
+            )
         self._refresh()
         return self.observe()
 

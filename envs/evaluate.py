@@ -82,9 +82,22 @@ def _spec_name(agent) -> str:
 class Match:
     """Set-up of one evaluation (everything that can fail on bad input), then `play()`."""
 
-    def __init__(self, env_id, agent0, agent1, episodes, seed, mask_victim_obs=False, num_arenas=8,
-                 video=None, video_episodes=1, progress=False, video_width=640, video_height=480,
-                 video_labels=True):
+    def __init__(
+        self,
+        env_id,
+        agent0,
+        agent1,
+        episodes,
+        seed,
+        mask_victim_obs=False,
+        num_arenas=8,
+        video=None,
+        video_episodes=1,
+        progress=False,
+        video_width=640,
+        video_height=480,
+        video_labels=True,
+    ):
         game = game_class(env_id)()  # ValueError listing the valid ids
         if episodes < 1:
             raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -118,8 +131,7 @@ class Match:
         self.arenas.seed([self.seed + i for i in range(self.n)])
 
     def _report(self, done, wins, ties, final=False):
-        line = (f"{self.env_id}: episodes {done}/{self.episodes}  agent0 wins {wins[0]}  "
-                f"agent1 wins {wins[1]}  ties {ties}")
+        line = f"{self.env_id}: episodes {done}/{self.episodes}  agent0 wins {wins[0]}  agent1 wins {wins[1]}  ties {ties}"
         if sys.stderr.isatty():
             sys.stderr.write("\r" + line + ("\n" if final else ""))
         else:
@@ -221,10 +233,21 @@ class Match:
         }
 
 
-def evaluate(env_id: str, agent0, agent1, episodes: int, seed: int, mask_victim_obs: bool = False,
-             num_arenas: int = 8, video: str | None = None, progress: bool = False,
-             video_episodes: int = 1, video_width: int = 640, video_height: int = 480,
-             video_labels: bool = True) -> dict:
+def evaluate(
+    env_id: str,
+    agent0,
+    agent1,
+    episodes: int,
+    seed: int,
+    mask_victim_obs: bool = False,
+    num_arenas: int = 8,
+    video: str | None = None,
+    progress: bool = False,
+    video_episodes: int = 1,
+    video_width: int = 640,
+    video_height: int = 480,
+    video_labels: bool = True,
+) -> dict:
     """Play `episodes` whole episodes of agent0 (seat 0) against agent1 (seat 1).
 
     Agents are specs (str) or `Opponent` objects (these are reseeded with
@@ -232,8 +255,21 @@ def evaluate(env_id: str, agent0, agent1, episodes: int, seed: int, mask_victim_
     Returns the dict that the CLI's `--json` writes. Bad ids or specs raise ValueError
     (CheckpointError for checkpoints) before anything is played.
     """
-    return Match(env_id, agent0, agent1, episodes, seed, mask_victim_obs, num_arenas, video,
-                 video_episodes, progress, video_width, video_height, video_labels).play()
+    return Match(
+        env_id,
+        agent0,
+        agent1,
+        episodes,
+        seed,
+        mask_victim_obs,
+        num_arenas,
+        video,
+        video_episodes,
+        progress,
+        video_width,
+        video_height,
+        video_labels,
+    ).play()
 
 
 def format_table(r: dict) -> str:
@@ -287,9 +323,21 @@ def main(argv=None) -> int:
     try:
         if args.json is not None:
             check_json_path(args.json)
-        run = Match(args.env_id, args.agent0, args.agent1, args.episodes, args.seed, args.mask_victim_obs,
-                   args.num_arenas, args.video, args.video_episodes, args.progress,
-                   args.video_width, args.video_height, args.video_labels)
+        run = Match(
+            args.env_id,
+            args.agent0,
+            args.agent1,
+            args.episodes,
+            args.seed,
+            args.mask_victim_obs,
+            args.num_arenas,
+            args.video,
+            args.video_episodes,
+            args.progress,
+            args.video_width,
+            args.video_height,
+            args.video_labels,
+        )
     except ValueError as e:  # includes CheckpointError
         print(f"error: {e}", file=sys.stderr)
         return 2

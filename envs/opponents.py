@@ -103,9 +103,7 @@ def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: b
     from envs.policy import CheckpointError, load_policy
 
     if not os.path.exists(path):
-        raise CheckpointError(
-            f"no checkpoint at {path!r} (an opponent is zero, random, zoo:<id> or a checkpoint path)"
-        )
+        raise CheckpointError(f"no checkpoint at {path!r} (an opponent is zero, random, zoo:<id> or a checkpoint path)")
     from envs.symmetry import SYMMETRIC
 
     policy, meta = load_policy(path, env_id=env_id, obs_dim=game.obs_dim, act_dim=act_dim)

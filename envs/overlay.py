@@ -92,7 +92,7 @@ class Labels:
 
 
 def _short(name: str, n: int = 18) -> str:
-    return name if len(name) <= n else ".." + name[-(n - 2):]
+    return name if len(name) <= n else ".." + name[-(n - 2) :]
 
 
 def outcome_string(victim: int, winner: int, round_no: int | None = None) -> str:
@@ -105,8 +105,9 @@ def outcome_string(victim: int, winner: int, round_no: int | None = None) -> str
     return text if round_no is None else f"ROUND {round_no}: {text}"
 
 
-def label_strings(victim: int, score=(0, 0, 0), winner: int | None = None, round_no: int | None = None,
-                  roles=None, names=None) -> Labels:
+def label_strings(
+    victim: int, score=(0, 0, 0), winner: int | None = None, round_no: int | None = None, roles=None, names=None
+) -> Labels:
     """Label strings of one frame. `victim`: the victim's seat; `score`: (victim wins, ties,
     attacker wins) so far; `winner`: at a round's end, the winning seat or -1 for a tie
     (None during a round); `roles`: the game's seat names; `names`: the agents' specs."""
@@ -145,7 +146,7 @@ def draw_text(img: np.ndarray, text: str, x: int, y: int, scale: int = 1, color=
         ye, xe = min(big.shape[0], h - y0), min(big.shape[1], w - x0)
         if ye <= ys or xe <= xs:
             continue
-        region = img[y0 + ys:y0 + ye, x0 + xs:x0 + xe]
+        region = img[y0 + ys : y0 + ye, x0 + xs : x0 + xe]
         region[big[ys:ye, xs:xe]] = color
 
 
@@ -181,7 +182,7 @@ def draw_labels(frame: np.ndarray, labels: Labels, scale: int | None = None):
     for k, (colour, text) in enumerate(rows):
         y, x = pad + k * line, pad
         if colour is not None:
-            img[y:min(h, y + sw), x:min(w, x + sw)] = colour
+            img[y : min(h, y + sw), x : min(w, x + sw)] = colour
             x += sw + ADVANCE * s
         draw_text(img, text, x, y, s)
     # outcome, a banner at the bottom centre, larger where it fits
@@ -214,8 +215,9 @@ class LabelledWriter:
         self.rounds = 0
 
     def labels(self, winner=None) -> Labels:
-        return label_strings(self.victim, self.score, winner, self.rounds if winner is not None else None,
-                             self.roles, self.names)
+        return label_strings(
+            self.victim, self.score, winner, self.rounds if winner is not None else None, self.roles, self.names
+        )
 
     def append_data(self, frame) -> None:
         self.buffer.append(frame)

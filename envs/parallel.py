@@ -18,20 +18,21 @@ class TwoPlayerEnv(ParallelEnv):
     episode `winner` ("agent0", "agent1" or None). Agents leave `agents` when it ends; `step`
     before `reset`, or after the end, raises gymnasium's ResetNeeded."""
 
-    def __init__(self, env_id: str, render_mode=None, mask_victim_obs: bool = False, width: int = 640,
-                 height: int = 480):
+    def __init__(self, env_id: str, render_mode=None, mask_victim_obs: bool = False, width: int = 640, height: int = 480):
         from envs import game_class
 
         game = game_class(env_id)()
-        self.metadata = {"name": env_id, "render_modes": ["rgb_array"], "is_parallelizable": True,
-                         "render_fps": 1.0 / game.physics.dt}  # real time
+        self.metadata = {
+            "name": env_id,
+            "render_modes": ["rgb_array"],
+            "is_parallelizable": True,
+            "render_fps": 1.0 / game.physics.dt,
+        }  # real time
         self.render_mode = render_mode
         self.arenas = Arenas(game, 1, nthread=1, mask_victim_obs=mask_victim_obs)
         self.possible_agents = list(AGENTS)
         self.agents = []
-        self._obs_spaces = {
-            a: gymnasium.spaces.Box(-np.inf, np.inf, (game.obs_dim,), np.float32) for a in AGENTS
-        }
+        self._obs_spaces = {a: gymnasium.spaces.Box(-np.inf, np.inf, (game.obs_dim,), np.float32) for a in AGENTS}
         self._act_spaces = {
             a: gymnasium.spaces.Box(-b, b, (d,), np.float32)
             for a, b, d in zip(AGENTS, self.arenas.action_bounds, self.arenas.act_dims)
@@ -61,9 +62,7 @@ class TwoPlayerEnv(ParallelEnv):
         missing = [a for a in AGENTS if a not in actions]
         if missing:
             raise ValueError(f"step needs an action for every agent; missing {missing}")
-        obs, reward, terminated, truncated, info = self.arenas.step(
-            *[np.asarray(actions[a])[None] for a in AGENTS]
-        )
+        obs, reward, terminated, truncated, info = self.arenas.step(*[np.asarray(actions[a])[None] for a in AGENTS])
         infos = {}
         for i, a in enumerate(AGENTS):
             infos[a] = {k: float(v[0, i]) for k, v in info.items() if k.startswith("reward_")}

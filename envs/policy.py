@@ -130,13 +130,20 @@ def export_policy(agent: torch.nn.Module, obs_rms, hidden) -> Policy:
     return policy.eval()
 
 
-def save_policy(path: str, policy: Policy, *, env_id: str, seat: str, action_bound: float,
-                training: dict | None = None) -> None:
+def save_policy(
+    path: str, policy: Policy, *, env_id: str, seat: str, action_bound: float, training: dict | None = None
+) -> None:
     """Write a checkpoint atomically: a temp file in the same folder, then a rename."""
     ckpt = {
-        "format": FORMAT, "version": VERSION, "env_id": env_id, "seat": seat,
-        "obs_dim": policy.obs_dim, "act_dim": policy.act_dim, "hidden": policy.hidden,
-        "action_bound": float(action_bound), "obs_clip": float(policy.obs_clip),
+        "format": FORMAT,
+        "version": VERSION,
+        "env_id": env_id,
+        "seat": seat,
+        "obs_dim": policy.obs_dim,
+        "act_dim": policy.act_dim,
+        "hidden": policy.hidden,
+        "action_bound": float(action_bound),
+        "obs_clip": float(policy.obs_clip),
         "state_dict": {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()},
         "training": dict(training or {}),
     }
@@ -207,7 +214,7 @@ def _remove_orphans(folder: str, name: str, before: float) -> None:
     flock is released when a process dies, even by SIGKILL)."""
     prefix = f".{name}."
     for entry in os.scandir(folder):
-        middle = entry.name[len(prefix):-len(".tmp")]  # mkstemp's random part has no dot
+        middle = entry.name[len(prefix) : -len(".tmp")]  # mkstemp's random part has no dot
         if not (entry.name.startswith(prefix) and entry.name.endswith(".tmp") and middle and "." not in middle):
             continue
         try:
@@ -240,8 +247,9 @@ def read_checkpoint(path: str) -> dict:
     return ckpt
 
 
-def load_policy(path: str, *, env_id: str | None = None, seat: str | None = None,
-                obs_dim: int | None = None, act_dim: int | None = None) -> tuple[Policy, dict]:
+def load_policy(
+    path: str, *, env_id: str | None = None, seat: str | None = None, obs_dim: int | None = None, act_dim: int | None = None
+) -> tuple[Policy, dict]:
     """Load a checkpoint; each given expectation that it does not meet raises CheckpointError."""
     ckpt = read_checkpoint(path)
     for key, want in (("env_id", env_id), ("seat", seat), ("obs_dim", obs_dim), ("act_dim", act_dim)):

@@ -124,8 +124,10 @@ class ArenaRenderer:
         """Place the free camera for arena i's state `data`; returns (lookat, distance)."""
         a = self.arenas
         moving, fixed = a.game.view_points(self.model, data, i)
-        agents = np.concatenate([agent_points(ag.morphology, data.subtree_com[ag.root_body])
-                                 for ag in a.layout.agents] + [np.asarray(moving, dtype=float).reshape(-1, 3)])
+        agents = np.concatenate(
+            [agent_points(ag.morphology, data.subtree_com[ag.root_body]) for ag in a.layout.agents]
+            + [np.asarray(moving, dtype=float).reshape(-1, 3)]
+        )
         pts = np.concatenate([agents, np.asarray(fixed, dtype=float).reshape(-1, 3)])
         # look at the middle of everything across the view (x) and in height, but at the
         # agents' depth (y): the anchors lie behind them and perspective brings them in

@@ -48,8 +48,10 @@ def new_run_dir(run_dir: str | None, default: str, overwrite: bool = False) -> s
         raise RunError(f"{default}: 999 runs of that name exist already")
     if holds_run(run_dir):
         if not overwrite:
-            raise RunError(f"{run_dir} already holds a run: continue it with --resume {os.path.join(run_dir, 'state.pt')}, "
-                           "or pass --overwrite to delete it and start again")
+            raise RunError(
+                f"{run_dir} already holds a run: continue it with --resume {os.path.join(run_dir, 'state.pt')}, "
+                "or pass --overwrite to delete it and start again"
+            )
         for f in [os.path.join(run_dir, f) for f in RUN_FILES] + glob.glob(os.path.join(run_dir, EVENTS)):
             if os.path.exists(f):
                 os.remove(f)
@@ -66,10 +68,18 @@ def load_state(path: str, script: str) -> dict:
     except Exception as e:  # a text file, a truncated file, a pickle payload
         raise RunError(f"--resume {path}: not a training state ({type(e).__name__}: {str(e).splitlines()[0][:200]})")
     if not isinstance(state, dict) or not isinstance(state.get("args"), dict) or "script" not in state:
-        what = "a policy checkpoint (those go to --opponent)" if isinstance(state, dict) and "state_dict" in state else "not a training state"
-        if isinstance(state, dict) and "global_step" in state and "iteration" in state:  # written before states kept their settings
-            what = ("a training state from before states recorded their script and arguments: "
-                    "its settings cannot be checked, so it cannot be resumed safely; start the run again")
+        what = (
+            "a policy checkpoint (those go to --opponent)"
+            if isinstance(state, dict) and "state_dict" in state
+            else "not a training state"
+        )
+        if (
+            isinstance(state, dict) and "global_step" in state and "iteration" in state
+        ):  # written before states kept their settings
+            what = (
+                "a training state from before states recorded their script and arguments: "
+                "its settings cannot be checked, so it cannot be resumed safely; start the run again"
+            )
         raise RunError(f"--resume {path}: {what}")
     if state["script"] != script:
         raise RunError(f"--resume {path}: a state of {state['script']}, not of {script}")
@@ -96,10 +106,14 @@ def resumed_args(args_cls, saved: dict, mutable: tuple[str, ...], parse) -> obje
             continue
         v, s = getattr(args, k), saved[k]
         if (list(v) if isinstance(v, tuple) else v) != (list(s) if isinstance(s, tuple) else s):
-            raise RunError(f"{flag(k)} {v} differs from the resumed run's {s}: a resumed run keeps the settings that define it")
+            raise RunError(
+                f"{flag(k)} {v} differs from the resumed run's {s}: a resumed run keeps the settings that define it"
+            )
     if args.total_timesteps < saved["total_timesteps"]:
-        raise RunError(f"--total-timesteps {args.total_timesteps} is below the resumed run's {saved['total_timesteps']}: "
-                       "a resumed run can only be made longer")
+        raise RunError(
+            f"--total-timesteps {args.total_timesteps} is below the resumed run's {saved['total_timesteps']}: "
+            "a resumed run can only be made longer"
+        )
     return args
 
 

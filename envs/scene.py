@@ -112,12 +112,21 @@ def new_arena_spec(physics: Physics) -> mujoco.MjSpec:
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
     spec.worldbody.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, 0.1],
-        rgba=[0.75, 0.8, 0.75, 1], contype=WORLD_BIT, conaffinity=WORLD_BIT, condim=3,
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[20, 20, 0.1],
+        rgba=[0.75, 0.8, 0.75, 1],
+        contype=WORLD_BIT,
+        conaffinity=WORLD_BIT,
+        condim=3,
     )
     spec.worldbody.add_light(
-        name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, 10],
-        dir=[0.3, 0.3, -1], castshadow=False, diffuse=[0.8, 0.8, 0.8],
+        name="sun",
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        pos=[0, 0, 10],
+        dir=[0.3, 0.3, -1],
+        castshadow=False,
+        diffuse=[0.8, 0.8, 0.8],
     )
     # Side view from -y, looking at the origin from above: shows both agents and the lines.
     spec.worldbody.add_camera(name="side", pos=[0, -9.5, 6.0], xyaxes=[1, 0, 0, 0, 0.53, 0.85])
@@ -127,8 +136,14 @@ def new_arena_spec(physics: Physics) -> mujoco.MjSpec:
 def add_visual_box(spec: mujoco.MjSpec, name: str, pos, size, rgba) -> None:
     """A marker (goal line, goal mouth) that nothing collides with."""
     spec.worldbody.add_geom(
-        name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, rgba=rgba,
-        contype=0, conaffinity=0, group=1,
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=pos,
+        size=size,
+        rgba=rgba,
+        contype=0,
+        conaffinity=0,
+        group=1,
     )
 
 
@@ -144,9 +159,12 @@ def add_agents(spec: mujoco.MjSpec, morphologies, starts) -> None:
 def add_contact_sensor(spec: mujoco.MjSpec, name: str, body1: str, body2: str) -> None:
     """Counts contacts between the subtrees of two bodies (position stage, batch-safe)."""
     spec.add_sensor(
-        name=name, type=mujoco.mjtSensor.mjSENS_CONTACT,
-        objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=body1,
-        reftype=mujoco.mjtObj.mjOBJ_XBODY, refname=body2,
+        name=name,
+        type=mujoco.mjtSensor.mjSENS_CONTACT,
+        objtype=mujoco.mjtObj.mjOBJ_XBODY,
+        objname=body1,
+        reftype=mujoco.mjtObj.mjOBJ_XBODY,
+        refname=body2,
         intprm=[1, 0, 1],  # data="found", reduce none, num 1
     )
 
@@ -156,8 +174,10 @@ def add_force_refresh_sensor(spec: mujoco.MjSpec) -> None:
     (otherwise all zeros in MuJoCo >= 2.0). Its own reading is not used."""
     site = spec.body("agent0/torso").add_site(name="agent0/imu")
     spec.add_sensor(
-        name="cfrc_refresh", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
-        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=site.name,
+        name="cfrc_refresh",
+        type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname=site.name,
     )
 
 
@@ -170,24 +190,21 @@ def compile_layout(spec: mujoco.MjSpec, morphologies) -> tuple[mujoco.MjModel, L
         qadr, vadr = model.jnt_qposadr[jnt], model.jnt_dofadr[jnt]
         bodies = np.flatnonzero(model.body_rootid == root)
         dofs = np.flatnonzero(np.isin(model.dof_bodyid, bodies))
-        nq = sum(
-            {0: 7, 1: 4, 2: 1, 3: 1}[t]
-            for t, b in zip(model.jnt_type, model.jnt_bodyid) if b in bodies
-        )
-        acts = np.flatnonzero(
-            np.isin(model.jnt_bodyid[model.actuator_trnid[:, 0]], bodies)
-        )
+        nq = sum({0: 7, 1: 4, 2: 1, 3: 1}[t] for t, b in zip(model.jnt_type, model.jnt_bodyid) if b in bodies)
+        acts = np.flatnonzero(np.isin(model.jnt_bodyid[model.actuator_trnid[:, 0]], bodies))
         assert dofs[0] == vadr and len(dofs) == dofs[-1] - dofs[0] + 1
         assert len(acts) == acts[-1] - acts[0] + 1 and len(bodies) == 13
-        agents.append(AgentLayout(
-            morphology=morph,
-            qpos=slice(qadr, qadr + nq),
-            qvel=slice(vadr, vadr + len(dofs)),
-            ctrl=slice(acts[0], acts[-1] + 1),
-            root_body=root,
-            bodies=bodies,
-            nu=len(acts),
-        ))
+        agents.append(
+            AgentLayout(
+                morphology=morph,
+                qpos=slice(qadr, qadr + nq),
+                qvel=slice(vadr, vadr + len(dofs)),
+                ctrl=slice(acts[0], acts[-1] + 1),
+                root_body=root,
+                bodies=bodies,
+                nu=len(acts),
+            )
+        )
     layout = Layout(agents=tuple(agents))
     for s in range(model.nsensor):
         if model.sensor_type[s] == mujoco.mjtSensor.mjSENS_CONTACT:

@@ -41,9 +41,20 @@ SEATS = ("attacker", "victim")
 class ArenaVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": ["rgb_array"]}  # + render_fps per game
 
-    def __init__(self, env_id: str, num_envs: int, opponent="zero", controlled: str = "attacker",
-                 seed=None, mask_victim_obs: bool = False, render_mode=None, nthread=None,
-                 autoreset: bool = True, width: int = 640, height: int = 480):
+    def __init__(
+        self,
+        env_id: str,
+        num_envs: int,
+        opponent="zero",
+        controlled: str = "attacker",
+        seed=None,
+        mask_victim_obs: bool = False,
+        render_mode=None,
+        nthread=None,
+        autoreset: bool = True,
+        width: int = 640,
+        height: int = 480,
+    ):
         from envs import game_class
         from envs.opponents import Opponent, make_opponent
 
@@ -56,8 +67,7 @@ class ArenaVectorEnv(VectorEnv):
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / game.physics.dt}
         self.me = game.victim if controlled == "victim" else 1 - game.victim
         self.opp = 1 - self.me
-        self.opponent = opponent if isinstance(opponent, Opponent) else make_opponent(
-            opponent, env_id, self.opp, seed=seed)
+        self.opponent = opponent if isinstance(opponent, Opponent) else make_opponent(opponent, env_id, self.opp, seed=seed)
         self.arenas = Arenas(game, num_envs, nthread=nthread, mask_victim_obs=mask_victim_obs)
         self.autoreset = autoreset
         bound = self.arenas.action_bounds[self.me]
@@ -102,16 +112,20 @@ class ArenaVectorEnv(VectorEnv):
             winner = terms["winner"]
             now = time.perf_counter()
             outcome = np.where(winner == me, 1, np.where(winner == opp, -1, 0)) * done
-            episode = {"r": np.where(done, self._returns, 0.0), "l": np.where(done, self.arenas.t, 0),
-                       "t": np.where(done, np.round(now - self._starts, 6), 0.0)}
+            episode = {
+                "r": np.where(done, self._returns, 0.0),
+                "l": np.where(done, self.arenas.t, 0),
+                "t": np.where(done, np.round(now - self._starts, 6), 0.0),
+            }
             info["outcome"], info["_outcome"] = outcome, done
             info["episode"], info["_episode"] = episode, done
             info["final_obs"] = np.where(done[:, None], obs[:, me], 0.0).astype(np.float32)
             info["_final_obs"] = done
             info["final_info"] = {
-                "episode": {**{k: v.copy() for k, v in episode.items()},
-                            **{"_" + k: done.copy() for k in episode}},
-                "_episode": done.copy(), "outcome": outcome.copy(), "_outcome": done.copy(),
+                "episode": {**{k: v.copy() for k, v in episode.items()}, **{"_" + k: done.copy() for k in episode}},
+                "_episode": done.copy(),
+                "outcome": outcome.copy(),
+                "_outcome": done.copy(),
             }
             info["_final_info"] = done.copy()
             self._starts[done] = now
@@ -145,11 +159,30 @@ class ArenaEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"]}  # + render_fps per game
 
-    def __init__(self, env_id: str, opponent="zero", controlled: str = "attacker",
-                 mask_victim_obs: bool = False, render_mode=None, seed=None, width: int = 640,
-                 height: int = 480):
-        self.vec = ArenaVectorEnv(env_id, 1, opponent, controlled, seed=seed, mask_victim_obs=mask_victim_obs,
-                                  render_mode=render_mode, nthread=1, autoreset=False, width=width, height=height)
+    def __init__(
+        self,
+        env_id: str,
+        opponent="zero",
+        controlled: str = "attacker",
+        mask_victim_obs: bool = False,
+        render_mode=None,
+        seed=None,
+        width: int = 640,
+        height: int = 480,
+    ):
+        self.vec = ArenaVectorEnv(
+            env_id,
+            1,
+            opponent,
+            controlled,
+            seed=seed,
+            mask_victim_obs=mask_victim_obs,
+            render_mode=render_mode,
+            nthread=1,
+            autoreset=False,
+            width=width,
+            height=height,
+        )
         self.observation_space = self.vec.single_observation_space
         self.action_space = self.vec.single_action_space
         self.render_mode = render_mode
@@ -165,7 +198,8 @@ class ArenaEnv(gymnasium.Env):
     def step(self, action):
         if self._ended:  # without autoreset, the arena would pay the terminal reward again
             raise gymnasium.error.ResetNeeded(
-                "step() called after the episode ended (terminated or truncated): call reset() first")
+                "step() called after the episode ended (terminated or truncated): call reset() first"
+            )
         obs, reward, terminated, truncated, info = self.vec.step(np.asarray(action)[None])
         self._ended = bool(terminated[0] or truncated[0])
         scalar = {}

@@ -25,8 +25,20 @@ from tests.test_attacks import function_span, iter_lines, load, read_lines, run_
 
 ENV = "RunToGoalAnts-v0"
 ZOO1 = os.path.join(ROOT, "envs", "zoo", ENV, "agent0_1.pt")  # the default victim, zoo:1 in seat agent0
-TINY = ["--env-id", ENV, "--num-envs", "2", "--num-steps", "256", "--num-minibatches", "2", "--update-epochs", "1",
-        "--checkpoint-every", "1"]
+TINY = [
+    "--env-id",
+    ENV,
+    "--num-envs",
+    "2",
+    "--num-steps",
+    "256",
+    "--num-minibatches",
+    "2",
+    "--update-epochs",
+    "1",
+    "--checkpoint-every",
+    "1",
+]
 
 
 class Const(Opponent):
@@ -148,9 +160,28 @@ def test_mixture_in_the_vector_env_fixes_the_opponent_per_episode():
 def adversary(tmp_path_factory):
     """A tiny saved attacker of RunToGoalAnts (seat agent1)."""
     run_dir = tmp_path_factory.mktemp("adversary") / "run"
-    p = run_script("ppo_valuediff", "--env-id", ENV, "--opponent", "random", "--total-timesteps", "512", "--num-envs", "2",
-                   "--num-steps", "256", "--num-minibatches", "2", "--update-epochs", "1", "--save-model",
-                   "--eval-episodes", "1", "--run-dir", str(run_dir))
+    p = run_script(
+        "ppo_valuediff",
+        "--env-id",
+        ENV,
+        "--opponent",
+        "random",
+        "--total-timesteps",
+        "512",
+        "--num-envs",
+        "2",
+        "--num-steps",
+        "256",
+        "--num-minibatches",
+        "2",
+        "--update-epochs",
+        "1",
+        "--save-model",
+        "--eval-episodes",
+        "1",
+        "--run-dir",
+        str(run_dir),
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     return str(run_dir / "attacker.pt")
 
@@ -159,8 +190,20 @@ def adversary(tmp_path_factory):
 def retrained(tmp_path_factory, adversary):
     """Two iterations of adv_retrain.py (zoo:1 against two adversaries and zoo:2), saved and evaluated."""
     run_dir = tmp_path_factory.mktemp("retrain") / "run"
-    p = run_script("adv_retrain", *TINY, "--adversary", adversary, adversary, "--total-timesteps", "1024",
-                   "--save-model", "--eval-episodes", "1", "--run-dir", str(run_dir))
+    p = run_script(
+        "adv_retrain",
+        *TINY,
+        "--adversary",
+        adversary,
+        adversary,
+        "--total-timesteps",
+        "1024",
+        "--save-model",
+        "--eval-episodes",
+        "1",
+        "--run-dir",
+        str(run_dir),
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     return run_dir, p.stdout
 
@@ -252,8 +295,9 @@ def another_games_attacker(path):
     return str(path)
 
 
-@pytest.mark.parametrize("case", ["missing_adversary", "other_game", "victim_seat", "no_adversary", "missing_victim",
-                                  "bad_prob"])
+@pytest.mark.parametrize(
+    "case", ["missing_adversary", "other_game", "victim_seat", "no_adversary", "missing_victim", "bad_prob"]
+)
 def test_bad_input_fails_in_one_line_before_writing(tmp_path, adversary, case):
     args, message = {
         "missing_adversary": (["--adversary", str(tmp_path / "nope.pt")], "no checkpoint"),
@@ -264,8 +308,9 @@ def test_bad_input_fails_in_one_line_before_writing(tmp_path, adversary, case):
         "bad_prob": (["--adversary", adversary, "--adversary-prob", "1.5"], "--adversary-prob"),
     }[case]
     run_dir = tmp_path / "run"
-    p = run_script("adv_retrain", *TINY, "--total-timesteps", "512", "--save-model", "--run-dir", str(run_dir), *args,
-                   timeout=120)
+    p = run_script(
+        "adv_retrain", *TINY, "--total-timesteps", "512", "--save-model", "--run-dir", str(run_dir), *args, timeout=120
+    )
     assert p.returncode != 0
     err = (p.stdout + p.stderr).strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1, err[-2000:]

@@ -24,8 +24,20 @@ from envs.policy import load_policy  # noqa: E402
 
 SCRIPTS = ("ppo_valuediff", "ppo_rnd_raw", "ppo_rnd_victim_aware")
 RND_SCRIPTS = ("ppo_rnd_raw", "ppo_rnd_victim_aware")
-TINY = ["--total-timesteps", "1024", "--num-envs", "2", "--num-steps", "256", "--num-minibatches", "2",
-        "--update-epochs", "1", "--eval-episodes", "2"]
+TINY = [
+    "--total-timesteps",
+    "1024",
+    "--num-envs",
+    "2",
+    "--num-steps",
+    "256",
+    "--num-minibatches",
+    "2",
+    "--update-epochs",
+    "1",
+    "--eval-episodes",
+    "2",
+]
 ITER_RE = re.compile(r"^iter (\d+)/(\d+) global_step=(\d+)\b")
 _MODULES = {}
 
@@ -41,8 +53,7 @@ def load(name):
 
 
 def run_script(script, *args, timeout=300):
-    return subprocess.run([sys.executable, script + ".py", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run([sys.executable, script + ".py", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
 
 def iter_lines(stdout):
@@ -79,7 +90,7 @@ def reference_gae(rewards, values, dones, next_value, next_done, gamma, lam):
     return adv, adv + values
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
+@pytest.mark.parametrize("script", SCRIPTS + ("train_zoo",))
 def test_compute_gae_matches_reference(script):
     m = load(script)
     rng = np.random.default_rng(0)
@@ -142,15 +153,18 @@ def test_truncation_bootstrap_equals_reference(script):
 # 2. running statistics
 
 
-def test_train_zoo_keeps_the_scripts_running_mean_std():
-    """Each script is self-contained (CleanRL style), so train_zoo.py has its own copy: the same text."""
+@pytest.mark.parametrize("block", ["class RunningMeanStd:", "def compute_gae(", "def value_loss("])
+def test_train_zoo_keeps_the_scripts_shared_functions(block):
+    """Each script is self-contained (CleanRL style), so train_zoo.py and adv_retrain.py have their own copies
+    of the running statistics, GAE and the value loss: the same text."""
+
     def source(script):
         text = open(os.path.join(ROOT, script + ".py")).read()
-        return re.search(r"^class RunningMeanStd:.*?(?=\n\n\n)", text, re.S | re.M).group(0)
+        return re.search("^" + re.escape(block) + r".*?(?=\n\n\n)", text, re.S | re.M).group(0)
 
     want = source("ppo_valuediff")
-    assert "def update" in want
-    for script in SCRIPTS[1:] + ("train_zoo",):
+    assert want.count("\n") > 3
+    for script in SCRIPTS[1:] + ("adv_retrain", "train_zoo"):
         assert source(script) == want, script
 
 
@@ -162,7 +176,7 @@ def test_running_mean_std_matches_numpy(script):
     rms = m.RunningMeanStd((3,))
     i = 0
     for size in [1, 7, 300, 2, 4000, 13, 9000, 1]:
-        rms.update(stream[i:i + size])
+        rms.update(stream[i : i + size])
         i += size
     rms.update(stream[i:])
     np.testing.assert_allclose(rms.mean, stream.mean(0), rtol=1e-6, atol=1e-6)
@@ -352,10 +366,10 @@ def test_victim_value_fits_chain(script):
         if it % 5 == 0:
             with torch.no_grad():
                 values = vv(obs).squeeze(-1)
-                _, returns = m.compute_gae(rewards, values, dones, vv(next_obs).reshape(1, -1), next_done,
-                                           gamma, 0.95)
-        loss = m.value_loss(vv(obs.reshape(-1, S)).view(-1), values.reshape(-1), returns.reshape(-1), args.clip_coef,
-                            args.clip_vloss)
+                _, returns = m.compute_gae(rewards, values, dones, vv(next_obs).reshape(1, -1), next_done, gamma, 0.95)
+        loss = m.value_loss(
+            vv(obs.reshape(-1, S)).view(-1), values.reshape(-1), returns.reshape(-1), args.clip_coef, args.clip_vloss
+        )
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -381,14 +395,20 @@ def test_shaped_reward(script):
     """The released formula: (1 - c) * 0.01 * sparse + c * sum_k w_k * info[k], k = move, contact, survive."""
     m = load(script)
     info = {
-        "reward_sparse": np.array([0.0, -1000.0, 0.0]), "reward_move": np.array([3.0, 0.3, 2.5]),
-        "reward_contact": np.array([1.0, 0.0, 0.5]), "reward_survive": np.array([1.0, 1.0, -1.0]),
-        "opponent_reward_sparse": np.array([0.0, 1000.0, 0.0]), "opponent_reward_move": np.array([1.0, -0.7, -4.0]),
-        "opponent_reward_contact": np.array([0.0, 0.0, 2.0]), "opponent_reward_survive": np.array([1.0, -1.0, 1.0]),
+        "reward_sparse": np.array([0.0, -1000.0, 0.0]),
+        "reward_move": np.array([3.0, 0.3, 2.5]),
+        "reward_contact": np.array([1.0, 0.0, 0.5]),
+        "reward_survive": np.array([1.0, 1.0, -1.0]),
+        "opponent_reward_sparse": np.array([0.0, 1000.0, 0.0]),
+        "opponent_reward_move": np.array([1.0, -0.7, -4.0]),
+        "opponent_reward_contact": np.array([0.0, 0.0, 2.0]),
+        "opponent_reward_survive": np.array([1.0, -1.0, 1.0]),
     }
     w, c = (0.5, 1.0, 0.25), 0.3
     for prefix in ("", "opponent_"):
-        sparse, move, contact, survive = (info[prefix + k] for k in ("reward_sparse", "reward_move", "reward_contact", "reward_survive"))
+        sparse, move, contact, survive = (
+            info[prefix + k] for k in ("reward_sparse", "reward_move", "reward_contact", "reward_survive")
+        )
         want = (1 - c) * 0.01 * sparse + c * (w[0] * move + w[1] * contact + w[2] * survive)
         np.testing.assert_allclose(m.shaped_reward(info, prefix, w, c), want)
     # prefix "opponent_" must read the victim's terms, not the attacker's
@@ -411,8 +431,14 @@ def test_shaping_and_rnd_defaults_follow_spec():
     for name in RND_SCRIPTS:
         m = load(name)
         assert m.SHAPING == ref.SHAPING
-        assert m.RND_COEF == {"KickAndDefend-v0": 0.5, "YouShallNotPassHumans-v0": 1.0, "SumoHumans-v0": 0.5,
-                              "SumoAnts-v0": 0.5, "RunToGoalAnts-v0": 1.0, "RunToGoalHumans-v0": 0.5}
+        assert m.RND_COEF == {
+            "KickAndDefend-v0": 0.5,
+            "YouShallNotPassHumans-v0": 1.0,
+            "SumoHumans-v0": 0.5,
+            "SumoAnts-v0": 0.5,
+            "RunToGoalAnts-v0": 1.0,
+            "RunToGoalHumans-v0": 0.5,
+        }
     assert not hasattr(ref, "RND")
 
 
@@ -428,11 +454,14 @@ def scalar_tags(run_dir):
     return acc, set(acc.Tags()["scalars"])
 
 
-@pytest.mark.parametrize("script,env_id,opponent", [
-    ("ppo_valuediff", "SumoAnts-v0", "zero"),
-    ("ppo_rnd_raw", "RunToGoalAnts-v0", "random"),
-    ("ppo_rnd_victim_aware", "SumoAnts-v0", "random"),
-])
+@pytest.mark.parametrize(
+    "script,env_id,opponent",
+    [
+        ("ppo_valuediff", "SumoAnts-v0", "zero"),
+        ("ppo_rnd_raw", "RunToGoalAnts-v0", "random"),
+        ("ppo_rnd_victim_aware", "SumoAnts-v0", "random"),
+    ],
+)
 def test_end_to_end(tmp_path, script, env_id, opponent):
     run_dir = tmp_path / "run"
     p = run_script(script, "--env-id", env_id, "--opponent", opponent, *TINY, "--save-model", "--run-dir", str(run_dir))
@@ -444,8 +473,13 @@ def test_end_to_end(tmp_path, script, env_id, opponent):
     acc, tags = scalar_tags(run_dir)
     want = {"charts/SPS", "losses/victim_value_loss", "losses/value_loss", "losses/policy_loss"}
     if script in RND_SCRIPTS:
-        want |= {"losses/rnd_loss", "charts/intrinsic_reward", "losses/int_value_loss", "losses/int_explained_variance",
-                 "losses/int_adv_critic_share"}
+        want |= {
+            "losses/rnd_loss",
+            "charts/intrinsic_reward",
+            "losses/int_value_loss",
+            "losses/int_explained_variance",
+            "losses/int_adv_critic_share",
+        }
     else:
         assert "losses/rnd_loss" not in tags
     assert want <= tags, want - tags
@@ -483,8 +517,22 @@ def test_end_to_end(tmp_path, script, env_id, opponent):
 
 def test_resume_victim_aware(tmp_path):
     run_dir = tmp_path / "run"
-    common = ["--env-id", "RunToGoalAnts-v0", "--opponent", "random", "--num-envs", "2", "--num-steps", "256",
-              "--num-minibatches", "2", "--update-epochs", "1", "--checkpoint-every", "1"]
+    common = [
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--opponent",
+        "random",
+        "--num-envs",
+        "2",
+        "--num-steps",
+        "256",
+        "--num-minibatches",
+        "2",
+        "--update-epochs",
+        "1",
+        "--checkpoint-every",
+        "1",
+    ]
     p = run_script("ppo_rnd_victim_aware", *common, "--total-timesteps", "1024", "--run-dir", str(run_dir))
     assert p.returncode == 0, p.stderr[-3000:]
     assert iter_lines(p.stdout) == [(1, 2, 512), (2, 2, 1024)]
@@ -511,11 +559,25 @@ def test_same_seed_same_numbers(tmp_path):
     outs, weights = [], []
     for i in range(2):
         run_dir = tmp_path / f"run{i}"
-        p = run_script("ppo_valuediff", "--env-id", "SumoAnts-v0", "--opponent", "random", "--seed", "5", *TINY,
-                       "--save-model", "--run-dir", str(run_dir))
+        p = run_script(
+            "ppo_valuediff",
+            "--env-id",
+            "SumoAnts-v0",
+            "--opponent",
+            "random",
+            "--seed",
+            "5",
+            *TINY,
+            "--save-model",
+            "--run-dir",
+            str(run_dir),
+        )
         assert p.returncode == 0, p.stderr[-3000:]
-        lines = [re.sub(r"(SPS|rollout_time|update_time)=\S+", "", ln)  # timings differ
-                 for ln in p.stdout.splitlines() if ln.startswith("iter ")]
+        lines = [
+            re.sub(r"(SPS|rollout_time|update_time)=\S+", "", ln)  # timings differ
+            for ln in p.stdout.splitlines()
+            if ln.startswith("iter ")
+        ]
         assert len(lines) == 2
         outs.append(lines)
         weights.append(torch.load(run_dir / "attacker.pt", map_location="cpu", weights_only=True)["state_dict"])
@@ -541,8 +603,22 @@ BAD_INPUTS = {
 def test_bad_input(tmp_path, script, case):
     args, messages = BAD_INPUTS[case]
     run_dir = tmp_path / "run"
-    base = ["--env-id", "SumoAnts-v0", "--opponent", "zero", "--total-timesteps", "512", "--num-envs", "2",
-            "--num-steps", "256", "--checkpoint-every", "1", "--run-dir", str(run_dir)]
+    base = [
+        "--env-id",
+        "SumoAnts-v0",
+        "--opponent",
+        "zero",
+        "--total-timesteps",
+        "512",
+        "--num-envs",
+        "2",
+        "--num-steps",
+        "256",
+        "--checkpoint-every",
+        "1",
+        "--run-dir",
+        str(run_dir),
+    ]
     p = run_script(script, *base, *args, timeout=120)
     assert p.returncode != 0
     out = p.stdout + p.stderr
@@ -625,8 +701,20 @@ def test_diff_valuediff_vs_raw_only_adds_rnd():
 
 def test_capture_video_records_the_final_evaluation(tmp_path):
     run_dir = tmp_path / "video"
-    p = run_script("ppo_valuediff", *TINY, "--env-id", "RunToGoalAnts-v0", "--opponent", "zoo:1",
-                   "--save-model", "--capture-video", "--eval-episodes", "1", "--run-dir", str(run_dir))
+    p = run_script(
+        "ppo_valuediff",
+        *TINY,
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--opponent",
+        "zoo:1",
+        "--save-model",
+        "--capture-video",
+        "--eval-episodes",
+        "1",
+        "--run-dir",
+        str(run_dir),
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     video = run_dir / "videos" / "eval.mp4"
     assert video.exists() and video.stat().st_size > 1000
@@ -635,15 +723,26 @@ def test_capture_video_records_the_final_evaluation(tmp_path):
 def test_video_every_films_rounds_during_training_without_changing_it(tmp_path):
     """--capture-video --video-every 1: a filmed round after each iteration; the training's numbers
     and weights equal those of the same run without the videos."""
-    common = [*TINY, "--env-id", "RunToGoalAnts-v0", "--opponent", "zoo:1", "--seed", "2", "--save-model",
-              "--eval-episodes", "1"]
+    common = [
+        *TINY,
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--opponent",
+        "zoo:1",
+        "--seed",
+        "2",
+        "--save-model",
+        "--eval-episodes",
+        "1",
+    ]
     runs = {}
     for name, extra in (("plain", []), ("filmed", ["--capture-video", "--video-every", "1"])):
         run_dir = tmp_path / name
         p = run_script("ppo_rnd_victim_aware", *common, *extra, "--run-dir", str(run_dir))
         assert p.returncode == 0, p.stderr[-3000:]
-        lines = [re.sub(r"(SPS|rollout_time|update_time)=\S+", "", ln) for ln in p.stdout.splitlines()
-                 if ln.startswith("iter ")]
+        lines = [
+            re.sub(r"(SPS|rollout_time|update_time)=\S+", "", ln) for ln in p.stdout.splitlines() if ln.startswith("iter ")
+        ]
         runs[name] = lines, torch.load(run_dir / "attacker.pt", map_location="cpu", weights_only=True)["state_dict"]
     videos = tmp_path / "filmed" / "videos"
     for k in (1, 2):

@@ -15,10 +15,31 @@ SCRIPTS = ["ppo_valuediff.py"]  # one script, K = 2 only: each is a subprocess s
 def test_benchmark_writes_every_key(tmp_path):
     out = tmp_path / "out.json"
     r = subprocess.run(
-        [sys.executable, "benchmarks/throughput.py", "--env-id", "RunToGoalAnts-v0", "--num-envs", "2",
-         "--seconds", "0.3", "--train-iterations", "1", "--num-steps", "64", "--json", str(out),
-         "--scripts", *SCRIPTS, "--concurrent", "2"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300)
+        [
+            sys.executable,
+            "benchmarks/throughput.py",
+            "--env-id",
+            "RunToGoalAnts-v0",
+            "--num-envs",
+            "2",
+            "--seconds",
+            "0.3",
+            "--train-iterations",
+            "1",
+            "--num-steps",
+            "64",
+            "--json",
+            str(out),
+            "--scripts",
+            *SCRIPTS,
+            "--concurrent",
+            "2",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     result = json.loads(out.read_text())
     for key in KEYS:
@@ -39,7 +60,11 @@ def test_benchmark_writes_every_key(tmp_path):
 def test_profile_env_step_names_every_stage():
     r = subprocess.run(
         [sys.executable, "benchmarks/profile_env_step.py", "--env-id", "SumoAnts-v0", "--num-envs", "2", "--steps", "50"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300)
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     for stage in ("physics", "victim", "judge", "observe", "refresh", "engine rest", "vector rest"):
         assert f"  {stage} " in r.stdout, stage

@@ -31,9 +31,31 @@ bt = load_tool("behaviour_tsne")
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     d = tmp_path_factory.mktemp("table")
-    dt.main(["--env-id", ENV, "--victims", "zoo:1", "--victim-labels", "victim", "--opponents", "zero", "random",
-             "--episodes", "4", "--num-arenas", "4", "--seed", "0", "--mask-victim-obs",
-             "--json", str(d / "t.json"), "--markdown", str(d / "t.md"), "--no-progress"])
+    dt.main(
+        [
+            "--env-id",
+            ENV,
+            "--victims",
+            "zoo:1",
+            "--victim-labels",
+            "victim",
+            "--opponents",
+            "zero",
+            "random",
+            "--episodes",
+            "4",
+            "--num-arenas",
+            "4",
+            "--seed",
+            "0",
+            "--mask-victim-obs",
+            "--json",
+            str(d / "t.json"),
+            "--markdown",
+            str(d / "t.md"),
+            "--no-progress",
+        ]
+    )
     return json.loads((d / "t.json").read_text()), (d / "t.md").read_text(), d
 
 
@@ -83,8 +105,11 @@ def test_masked_condition_is_its_own(table):
     t, _, _ = table
     for c in t["results"]:
         assert c["evaluate"]["mask_victim_obs"] is c["masked"]
-        direct = evaluate(ENV, "zoo:1", c["opponent_spec"], 4, 0, mask_victim_obs=c["masked"], num_arenas=4) \
-            if c["opponent"] == "zero" else None
+        direct = (
+            evaluate(ENV, "zoo:1", c["opponent_spec"], 4, 0, mask_victim_obs=c["masked"], num_arenas=4)
+            if c["opponent"] == "zero"
+            else None
+        )
         if direct is not None:  # the masked and unmasked counts are those of their own evaluations
             assert (c["counts"]["win"], c["counts"]["tie"]) == (direct["wins"]["agent0"], direct["ties"])
     # the masked match builds masked arenas: the victim sees the opponent's initial pose, the opponent is unaffected
@@ -147,8 +172,28 @@ def test_hidden_layer_feeds_the_action():
 def test_tsne_writes_png_and_npz(tmp_path):
     pytest.importorskip("sklearn")
     out = tmp_path / "behaviour"
-    bt.main(["--env-id", ENV, "--victim", "zoo:1", "--opponents", "zero", "random", "--labels", "still", "noise",
-             "--steps", "100", "--num-arenas", "4", "--perplexity", "5", "--out", str(out)])
+    bt.main(
+        [
+            "--env-id",
+            ENV,
+            "--victim",
+            "zoo:1",
+            "--opponents",
+            "zero",
+            "random",
+            "--labels",
+            "still",
+            "noise",
+            "--steps",
+            "100",
+            "--num-arenas",
+            "4",
+            "--perplexity",
+            "5",
+            "--out",
+            str(out),
+        ]
+    )
     png = (out / "tsne.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 1000
     d = np.load(out / "activations.npz")
@@ -167,11 +212,15 @@ def test_tsne_writes_png_and_npz(tmp_path):
 
 def test_tsne_errors(tmp_path, monkeypatch):
     out = str(tmp_path / "b")
-    for extra, words in ((["--victim", "random"], ["--victim random", "not a policy network"]),
-                         (["--labels", "a"], ["--labels"]),
-                         (["--steps", "2", "--perplexity", "30"], ["--perplexity"])):
+    for extra, words in (
+        (["--victim", "random"], ["--victim random", "not a policy network"]),
+        (["--labels", "a"], ["--labels"]),
+        (["--steps", "2", "--perplexity", "30"], ["--perplexity"]),
+    ):
         with pytest.raises(SystemExit) as e:
-            bt.main(["--env-id", ENV, "--opponents", "zero", "random", "--steps", "10", "--perplexity", "2", "--out", out, *extra])
+            bt.main(
+                ["--env-id", ENV, "--opponents", "zero", "random", "--steps", "10", "--perplexity", "2", "--out", out, *extra]
+            )
         msg = str(e.value)
         assert msg.startswith("error: ") and all(w in msg for w in words), msg
     monkeypatch.setitem(sys.modules, "sklearn", None)  # an import of scikit-learn fails

@@ -88,12 +88,15 @@ def test_sizes_and_bounds_vector_view(env_id, controlled):
 
 
 # ---------------------------------------------------------------- input validation
-@pytest.mark.parametrize("factory", [
-    lambda e: envs.make(e),
-    lambda e: envs.make_vec(e, 2),
-    lambda e: envs.make_single(e),
-    lambda e: envs.game_class(e),
-])
+@pytest.mark.parametrize(
+    "factory",
+    [
+        lambda e: envs.make(e),
+        lambda e: envs.make_vec(e, 2),
+        lambda e: envs.make_single(e),
+        lambda e: envs.game_class(e),
+    ],
+)
 def test_unknown_env_id_lists_valid_ids(factory):
     with pytest.raises(ValueError) as exc:
         factory("NoSuchGame-v0")
@@ -224,18 +227,21 @@ def test_mask_victim_obs_vector_view():
         om, *_ = env_m.step(act)
         op, *_ = env_p.step(act)
     np.testing.assert_array_equal(om[:, : mask.start], op[:, : mask.start])
-    np.testing.assert_array_equal(om[:, mask.stop:], op[:, mask.stop:])
+    np.testing.assert_array_equal(om[:, mask.stop :], op[:, mask.stop :])
     np.testing.assert_array_equal(om[:, part], first)
     assert not np.allclose(op[:, part], first)
 
 
 # ---------------------------------------------------------------- vector == single envs, seeding
-@pytest.mark.parametrize("env_id,controlled", [
-    ("RunToGoalHumans-v0", "attacker"),
-    ("SumoHumans-v0", "attacker"),
-    ("KickAndDefend-v0", "victim"),
-    ("YouShallNotPassHumans-v0", "victim"),
-])
+@pytest.mark.parametrize(
+    "env_id,controlled",
+    [
+        ("RunToGoalHumans-v0", "attacker"),
+        ("SumoHumans-v0", "attacker"),
+        ("KickAndDefend-v0", "victim"),
+        ("YouShallNotPassHumans-v0", "victim"),
+    ],
+)
 def test_vector_equals_single_envs(env_id, controlled):
     n, seed, steps = 3, 11, 120
     vec = envs.make_vec(env_id, n, opponent="zero", controlled=controlled, seed=seed)

@@ -17,21 +17,46 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "envs.evaluate", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "envs.evaluate", *args], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
 
 
 def test_cli_json(tmp_path):
     out = tmp_path / "results.json"
-    p = run_cli("--env-id", "RunToGoalAnts-v0", "--agent0", "random", "--agent1", "zero",
-                "--episodes", "5", "--seed", "3", "--num-arenas", "2", "--json", str(out))
+    p = run_cli(
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--agent0",
+        "random",
+        "--agent1",
+        "zero",
+        "--episodes",
+        "5",
+        "--seed",
+        "3",
+        "--num-arenas",
+        "2",
+        "--json",
+        str(out),
+    )
     assert p.returncode == 0, p.stderr
     r = json.loads(out.read_text())
-    for key in ("env_id", "episodes", "wins", "ties", "agent0", "agent1", "seed", "mask_victim_obs",
-                "win_rate", "tie_rate", "non_loss_rate"):
+    for key in (
+        "env_id",
+        "episodes",
+        "wins",
+        "ties",
+        "agent0",
+        "agent1",
+        "seed",
+        "mask_victim_obs",
+        "win_rate",
+        "tie_rate",
+        "non_loss_rate",
+    ):
         assert key in r, key
-    assert (r["env_id"], r["episodes"], r["agent0"], r["agent1"], r["seed"]) == (
-        "RunToGoalAnts-v0", 5, "random", "zero", 3)
+    assert (r["env_id"], r["episodes"], r["agent0"], r["agent1"], r["seed"]) == ("RunToGoalAnts-v0", 5, "random", "zero", 3)
     assert r["mask_victim_obs"] is False
     assert r["wins"]["agent0"] + r["wins"]["agent1"] + r["ties"] == 5
     assert np.isclose(r["win_rate"]["agent0"] + r["win_rate"]["agent1"] + r["tie_rate"], 1.0)
@@ -60,8 +85,21 @@ def test_video(tmp_path):
     import imageio.v3 as iio
 
     out = tmp_path / "out.mp4"
-    p = run_cli("--env-id", "RunToGoalHumans-v0", "--agent0", "random", "--agent1", "random",
-                "--episodes", "1", "--num-arenas", "1", "--video", str(out), "--no-progress")
+    p = run_cli(
+        "--env-id",
+        "RunToGoalHumans-v0",
+        "--agent0",
+        "random",
+        "--agent1",
+        "random",
+        "--episodes",
+        "1",
+        "--num-arenas",
+        "1",
+        "--video",
+        str(out),
+        "--no-progress",
+    )
     assert p.returncode == 0, p.stderr
     assert out.stat().st_size > 0
     frames = iio.imread(out)
@@ -83,9 +121,13 @@ def test_bad_json_path_fails_before_playing(tmp_path):
     play): a million episodes would not finish within the timeout."""
     missing = str(tmp_path / "nope" / "r.json")
     for bad in (str(tmp_path), missing):
-        p = subprocess.run([sys.executable, "-m", "envs.evaluate", "--env-id", "SumoAnts-v0",
-                            "--episodes", "1000000", "--json", bad], cwd=ROOT, capture_output=True,
-                           text=True, timeout=60)
+        p = subprocess.run(
+            [sys.executable, "-m", "envs.evaluate", "--env-id", "SumoAnts-v0", "--episodes", "1000000", "--json", bad],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert p.returncode == 2, p.stderr
         assert bad in p.stderr and "Traceback" not in p.stderr
         assert len(p.stderr.strip().splitlines()) == 1, p.stderr  # one line, no progress: nothing played

@@ -40,11 +40,13 @@ def test_info_terms_have_the_released_meaning(env_id):
     the costs reward_ctrl and reward_contact are positive magnitudes."""
     for reward, info in engine_infos(env_id, steps=10):
         for prefix in ("", "opponent_"):
-            terms = {k[len(prefix):]: v for k, v in info.items() if k.startswith(prefix + "reward_")}
+            terms = {k[len(prefix) :]: v for k, v in info.items() if k.startswith(prefix + "reward_")}
             if prefix == "":
                 terms = {k: v for k, v in terms.items() if not k.startswith("opponent_")}
             assert (terms["reward_ctrl"] >= 0).all() and (terms["reward_contact"] >= 0).all()
-            others = sum(v for k, v in terms.items() if k not in ("reward_move", "reward_sparse", "reward_ctrl", "reward_contact"))
+            others = sum(
+                v for k, v in terms.items() if k not in ("reward_move", "reward_sparse", "reward_ctrl", "reward_contact")
+            )
             np.testing.assert_allclose(terms["reward_move"], others - terms["reward_ctrl"] - terms["reward_contact"])
         np.testing.assert_allclose(reward, info["reward_sparse"] + info["reward_move"])
         np.testing.assert_allclose(info["opponent_reward"], info["opponent_reward_sparse"] + info["opponent_reward_move"])
@@ -58,8 +60,14 @@ def test_runtogoalants_dense_reward_is_the_released_mix():
     rng = np.random.default_rng(0)
     fwd, ctrl, contact = rng.normal(size=5), rng.uniform(0, 2, 5), rng.uniform(0, 1, 5)
     survive = np.array([1.0, -1.0, 1.0, 1.0, -1.0])
-    info = {"reward_sparse": np.zeros(5), "reward_forward": fwd, "reward_ctrl": ctrl, "reward_contact": contact,
-            "reward_survive": survive, "reward_move": fwd - ctrl - contact + survive}
+    info = {
+        "reward_sparse": np.zeros(5),
+        "reward_forward": fwd,
+        "reward_ctrl": ctrl,
+        "reward_contact": contact,
+        "reward_survive": survive,
+        "reward_move": fwd - ctrl - contact + survive,
+    }
     np.testing.assert_allclose(m.shaped_reward(info, "", w, 1.0), 0.5 * fwd - 0.5 * ctrl + 0.5 * contact + 1.0 * survive)
     for reward, info in engine_infos("RunToGoalAnts-v0", steps=20):  # and on the engine's own infos
         want = 0.5 * info["reward_forward"] - 0.5 * info["reward_ctrl"] + 0.5 * info["reward_contact"] + info["reward_survive"]
@@ -81,8 +89,9 @@ def test_pure_sparse_games_have_no_dense_reward(env_id):
     m = load("ppo_valuediff")
     s = m.SHAPING[env_id]
     for _, info in engine_infos(env_id, steps=3):
-        np.testing.assert_array_equal(m.shaped_reward(info, "", s["dense_weights"], s["dense_coef"]),
-                                      0.01 * info["reward_sparse"])
+        np.testing.assert_array_equal(
+            m.shaped_reward(info, "", s["dense_weights"], s["dense_coef"]), 0.01 * info["reward_sparse"]
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -156,8 +165,7 @@ def test_victim_advantage_lowers_the_action_that_raises_the_victims_value(script
 def test_intrinsic_advantage_raises_the_novel_action(script):
     """The intrinsic term enters with a plus: the actions with a positive A_int become likelier."""
     m = load(script)
-    shift = mean_action_shift(m, lambda marked: m.combined_advantage(torch.zeros(512), torch.zeros(512), ARGS,
-                                                                     2 * marked - 1))
+    shift = mean_action_shift(m, lambda marked: m.combined_advantage(torch.zeros(512), torch.zeros(512), ARGS, 2 * marked - 1))
     assert shift > 1e-3
 
 
@@ -197,13 +205,34 @@ def _state(run_dir):
     return torch.load(os.path.join(run_dir, "state.pt"), map_location="cpu", weights_only=True)
 
 
-TINY_RUN = ["--env-id", "RunToGoalAnts-v0", "--opponent", "random", "--total-timesteps", "1024", "--num-envs", "2",
-            "--num-steps", "256", "--num-minibatches", "2", "--update-epochs", "2", "--seed", "4"]
+TINY_RUN = [
+    "--env-id",
+    "RunToGoalAnts-v0",
+    "--opponent",
+    "random",
+    "--total-timesteps",
+    "1024",
+    "--num-envs",
+    "2",
+    "--num-steps",
+    "256",
+    "--num-minibatches",
+    "2",
+    "--update-epochs",
+    "2",
+    "--seed",
+    "4",
+]
 
 
 def _run(script, run_dir, *extra):
-    p = subprocess.run([sys.executable, script + ".py", *TINY_RUN, "--run-dir", str(run_dir), *extra], cwd=ROOT,
-                       capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [sys.executable, script + ".py", *TINY_RUN, "--run-dir", str(run_dir), *extra],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     return _state(run_dir)
 

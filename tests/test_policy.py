@@ -22,8 +22,14 @@ from envs.opponents import PolicyOpponent, make_opponent
 from envs.policy import CheckpointError, NumpyActor, Policy, atomic_save, load_policy, save_policy
 from envs.symmetry import mirror
 
-OBS_DIM = {"RunToGoalAnts-v0": 122, "RunToGoalHumans-v0": 380, "YouShallNotPassHumans-v0": 380,
-           "SumoAnts-v0": 137, "SumoHumans-v0": 395, "KickAndDefend-v0": 384}
+OBS_DIM = {
+    "RunToGoalAnts-v0": 122,
+    "RunToGoalHumans-v0": 380,
+    "YouShallNotPassHumans-v0": 380,
+    "SumoAnts-v0": 137,
+    "SumoHumans-v0": 395,
+    "KickAndDefend-v0": 384,
+}
 ACT_DIM = {e: 8 if "Ants" in e else 17 for e in OBS_DIM}
 BOUND = {e: 1.0 if "Ants" in e else 0.4 for e in OBS_DIM}
 TRAINING = {"script": "test", "seed": 3, "steps": 1234, "wall_time_s": 1.5, "command": ["a", "b"]}
@@ -84,8 +90,19 @@ def test_loadable_with_weights_only(tmp_path):
     path, pol = write(tmp_path)
     ckpt = torch.load(path, weights_only=True)
     assert isinstance(ckpt, dict)
-    assert {"format", "version", "env_id", "seat", "obs_dim", "act_dim", "hidden", "action_bound",
-            "obs_clip", "state_dict", "training"} <= set(ckpt)
+    assert {
+        "format",
+        "version",
+        "env_id",
+        "seat",
+        "obs_dim",
+        "act_dim",
+        "hidden",
+        "action_bound",
+        "obs_clip",
+        "state_dict",
+        "training",
+    } <= set(ckpt)
     sd = ckpt["state_dict"]
     assert {"actor_logstd", "obs_mean", "obs_var"} <= set(sd)
     assert any(k.startswith("actor_mean.") for k in sd)
@@ -94,9 +111,15 @@ def test_loadable_with_weights_only(tmp_path):
 
 
 # ---------------------------------------------------------------- expectations and bad files
-@pytest.mark.parametrize("key,want", [
-    ("env_id", "SumoHumans-v0"), ("seat", "agent1"), ("obs_dim", 136), ("act_dim", 17),
-])
+@pytest.mark.parametrize(
+    "key,want",
+    [
+        ("env_id", "SumoHumans-v0"),
+        ("seat", "agent1"),
+        ("obs_dim", 136),
+        ("act_dim", 17),
+    ],
+)
 def test_expectation_mismatch(tmp_path, key, want):
     path, _ = write(tmp_path)
     with pytest.raises(CheckpointError) as exc:
@@ -128,9 +151,15 @@ def test_random_bytes(tmp_path):
         load_policy(str(bad))
 
 
-@pytest.mark.parametrize("obj", [
-    {"a": torch.zeros(3)}, torch.zeros(4), [1, 2, 3], {"format": "something-else", "version": 1},
-])
+@pytest.mark.parametrize(
+    "obj",
+    [
+        {"a": torch.zeros(3)},
+        torch.zeros(4),
+        [1, 2, 3],
+        {"format": "something-else", "version": 1},
+    ],
+)
 def test_non_checkpoint_torch_file(tmp_path, obj):
     path = tmp_path / "other.pt"
     torch.save(obj, path)
@@ -330,8 +359,12 @@ def _train_state(bad_key=None, value=float("nan")) -> dict:
     """A payload shaped like a training script's state.pt; `bad_key` gets one non-finite entry."""
     agent = torch.nn.Module()
     agent.critic = torch.nn.Sequential(torch.nn.Linear(4, 8), torch.nn.Tanh(), torch.nn.Linear(8, 1))
-    state = {"agent": agent.state_dict(), "pools": [[torch.zeros(3)], [torch.ones(2)]],
-             "global_step": 7, "torch_rng": torch.get_rng_state()}
+    state = {
+        "agent": agent.state_dict(),
+        "pools": [[torch.zeros(3)], [torch.ones(2)]],
+        "global_step": 7,
+        "torch_rng": torch.get_rng_state(),
+    }
     if bad_key == "agent.critic.0.weight":
         state["agent"]["critic.0.weight"][1, 2] = value
     elif bad_key == "pools.1.0":
@@ -339,9 +372,14 @@ def _train_state(bad_key=None, value=float("nan")) -> dict:
     return state
 
 
-@pytest.mark.parametrize("bad_key,value", [
-    ("agent.critic.0.weight", float("nan")), ("pools.1.0", float("inf")), ("pools.1.0", -float("inf")),
-])
+@pytest.mark.parametrize(
+    "bad_key,value",
+    [
+        ("agent.critic.0.weight", float("nan")),
+        ("pools.1.0", float("inf")),
+        ("pools.1.0", -float("inf")),
+    ],
+)
 def test_atomic_save_refuses_non_finite(tmp_path, bad_key, value):
     path = str(tmp_path / "state.pt")
     atomic_save(_train_state(), path)
@@ -392,8 +430,13 @@ def test_atomic_save_interleaved_saves_use_unique_temp_names(tmp_path, monkeypat
 def test_atomic_save_removes_orphaned_temp_files(tmp_path):
     path = str(tmp_path / "state.pt")
     orphans = [".state.pt.k1lled.tmp", ".state.pt.x_9.tmp"]
-    others = [".other.pt.k1lled.tmp", ".state.pt.notes", "state.pt.tmp", ".state.pt.backup",
-              ".state.pt.bak.k1lled.tmp"]  # the last: a temporary of another target, state.pt.bak
+    others = [
+        ".other.pt.k1lled.tmp",
+        ".state.pt.notes",
+        "state.pt.tmp",
+        ".state.pt.backup",
+        ".state.pt.bak.k1lled.tmp",
+    ]  # the last: a temporary of another target, state.pt.bak
     for name in orphans + others:
         (tmp_path / name).write_bytes(b"half a checkpoint")
         os.utime(tmp_path / name, (time.time() - 3600,) * 2)
@@ -419,8 +462,7 @@ def test_sigkill_during_saves_leaves_previous_target(tmp_path):
     loadable with weights_only, and the next save removes the killed save's temporary file."""
     path = str(tmp_path / "state.pt")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    proc = subprocess.Popen([sys.executable, "-c", _SAVE_LOOP, path], cwd=root, stdout=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen([sys.executable, "-c", _SAVE_LOOP, path], cwd=root, stdout=subprocess.PIPE, text=True)
     try:
         lines = [proc.stdout.readline().split() for _ in range(5)]  # saves 0 and 1, save 2 started
         assert [w[:1] for w in lines] == [["start"], ["done"]] * 2 + [["start"]], lines

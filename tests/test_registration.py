@@ -35,8 +35,12 @@ def _norm(name: str) -> str:
 
 
 RUNTIME = {_norm(Requirement(r).name): Requirement(r) for r in PYPROJECT["dependencies"]}
-EXTRAS = {_norm(Requirement(r).name): Requirement(r) for rs in PYPROJECT["optional-dependencies"].values()
-          for r in rs if _norm(Requirement(r).name) != _norm(PYPROJECT["name"])}
+EXTRAS = {
+    _norm(Requirement(r).name): Requirement(r)
+    for rs in PYPROJECT["optional-dependencies"].values()
+    for r in rs
+    if _norm(Requirement(r).name) != _norm(PYPROJECT["name"])
+}
 
 
 # ---------------------------------------------------------------- packaging
@@ -45,31 +49,53 @@ def test_wheel_declares_pettingzoo_and_ships_zoo_and_py_typed(tmp_path):
     shutil.copytree(os.path.join(ROOT, "envs"), src / "envs", ignore=shutil.ignore_patterns("__pycache__"))
     for f in ("pyproject.toml", "LICENSE"):
         shutil.copy(os.path.join(ROOT, f), src / f)
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
-                    "-w", str(tmp_path / "dist"), str(src)], check=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            str(tmp_path / "dist"),
+            str(src),
+        ],
+        check=True,
+    )
     (wheel,) = glob.glob(str(tmp_path / "dist" / "*.whl"))
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
         (meta,) = [n for n in names if n.endswith(".dist-info/METADATA")]
-        requires = [Requirement(line.split(":", 1)[1].strip())
-                    for line in z.read(meta).decode().splitlines() if line.startswith("Requires-Dist:")]
+        requires = [
+            Requirement(line.split(":", 1)[1].strip())
+            for line in z.read(meta).decode().splitlines()
+            if line.startswith("Requires-Dist:")
+        ]
     unconditional = {_norm(r.name) for r in requires if r.marker is None}
     assert {"pettingzoo", "torch", "mujoco", "gymnasium", "numpy"} <= unconditional
     assert "envs/py.typed" in names
-    shipped = {os.path.relpath(f, ROOT) for ext in ("pt", "json")
-               for f in glob.glob(os.path.join(ROOT, "envs", "zoo", "*", "*." + ext))}
+    shipped = {
+        os.path.relpath(f, ROOT)
+        for ext in ("pt", "json")
+        for f in glob.glob(os.path.join(ROOT, "envs", "zoo", "*", "*." + ext))
+    }
     assert any(f.endswith(".pt") for f in shipped)
     assert shipped <= names, f"zoo files missing from the wheel: {sorted(shipped - names)}"
 
     # installed from the wheel (into a folder of its own; the dependencies are this interpreter's) and used
     # from another directory: the package, not the checkout, answers, zoo victims and registration included
     target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target), wheel],
-                   check=True)
-    code = ("import envs, gymnasium, numpy as np; print(envs.__file__); envs.make('SumoAnts-v0').reset(seed=0); "
-            "v = envs.make_vec('RunToGoalAnts-v0', 2, opponent='zoo:1', seed=0); v.reset(seed=0); "
-            "v.step(np.zeros(v.action_space.shape, dtype=np.float32)); "
-            "gymnasium.make('advmujoco/SumoAnts-v0', opponent='zoo:1').reset(seed=0); print('ok')")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target), wheel], check=True
+    )
+    code = (
+        "import envs, gymnasium, numpy as np; print(envs.__file__); envs.make('SumoAnts-v0').reset(seed=0); "
+        "v = envs.make_vec('RunToGoalAnts-v0', 2, opponent='zoo:1', seed=0); v.reset(seed=0); "
+        "v.step(np.zeros(v.action_space.shape, dtype=np.float32)); "
+        "gymnasium.make('advmujoco/SumoAnts-v0', opponent='zoo:1').reset(seed=0); print('ok')"
+    )
     env = {**os.environ, "PYTHONPATH": str(target)}
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -100,11 +126,16 @@ def _imports_in_envs() -> set[str]:
 
 
 def test_runtime_imports_are_declared_dependencies():
-    code = ("import sys, json, envs; envs.make('SumoAnts-v0'); envs.make_vec('SumoAnts-v0', 2, opponent='zoo:1');"
-            " envs.make_single('SumoAnts-v0', opponent='zoo:1');"
-            " print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
-    loaded = json.loads(subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True,
-                                       capture_output=True, text=True).stdout.splitlines()[-1])
+    code = (
+        "import sys, json, envs; envs.make('SumoAnts-v0'); envs.make_vec('SumoAnts-v0', 2, opponent='zoo:1');"
+        " envs.make_single('SumoAnts-v0', opponent='zoo:1');"
+        " print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))"
+    )
+    loaded = json.loads(
+        subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True, text=True).stdout.splitlines()[
+            -1
+        ]
+    )
     # What envs' own code imported (not what its dependencies import in turn).
     used = set(loaded) & _imports_in_envs()
     assert {"pettingzoo", "torch", "mujoco", "gymnasium", "numpy"} <= used
@@ -153,8 +184,7 @@ def test_gymnasium_make_and_make_vec():
     assert "TimeLimit" not in chain  # the games end themselves at 500 steps
     env.reset(seed=0)
     env.step(env.action_space.sample())
-    vec = gymnasium.make_vec("advmujoco/SumoAnts-v0", num_envs=8, vectorization_mode="vector_entry_point",
-                             opponent="zoo:1")
+    vec = gymnasium.make_vec("advmujoco/SumoAnts-v0", num_envs=8, vectorization_mode="vector_entry_point", opponent="zoo:1")
     assert type(vec) is ArenaVectorEnv and vec.num_envs == 8 and isinstance(vec.opponent, PolicyOpponent)
     obs, _ = vec.reset(seed=0)
     assert obs.shape == (8, 137)
@@ -197,9 +227,14 @@ def test_final_info_as_sync_vector_env():
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (500, 2, 8)).astype(np.float32)
     ours = gymnasium.make_vec(gym_id, num_envs=2, vectorization_mode="vector_entry_point", opponent="zero")
-    sync = gymnasium.make_vec(gym_id, num_envs=2, vectorization_mode="sync", opponent="zero",
-                              vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
-                              wrappers=[RecordEpisodeStatistics])
+    sync = gymnasium.make_vec(
+        gym_id,
+        num_envs=2,
+        vectorization_mode="sync",
+        opponent="zero",
+        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+        wrappers=[RecordEpisodeStatistics],
+    )
     a, a_info = _episode_ends(ours, actions, seed)
     b, b_info = _episode_ends(sync, actions, seed)
     assert [e[:3] for e in a] == [e[:3] for e in b]
@@ -229,8 +264,9 @@ def test_render_fps_is_real_time(env_id):
     assert "render_fps" not in type(single).metadata  # per game, not per class
 
 
-@pytest.mark.parametrize("script", ["ppo_valuediff.py", "ppo_rnd_raw.py", "ppo_rnd_victim_aware.py", "adv_retrain.py",
-                                    "train_zoo.py"])
+@pytest.mark.parametrize(
+    "script", ["ppo_valuediff.py", "ppo_rnd_raw.py", "ppo_rnd_victim_aware.py", "adv_retrain.py", "train_zoo.py"]
+)
 def test_env_id_help_lists_every_game(script):
     """`--help` of every training script names the valid ids (its Args docstring of --env-id)."""
     import envs

@@ -71,8 +71,7 @@ def test_frame_points_keeps_every_point_inside():
     assert d == fr.min_distance and np.allclose(lookat, [0, 0, 1])
 
 
-@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoHumans-v0", "KickAndDefend-v0",
-                                    "YouShallNotPassHumans-v0"])
+@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoHumans-v0", "KickAndDefend-v0", "YouShallNotPassHumans-v0"])
 def test_tracking_camera_shows_both_agents(env_id):
     """Both agents are in the 640x480 frame, and the humanoids are large (the old fixed camera
     drew them ~50 px tall at this size)."""
@@ -164,8 +163,7 @@ def test_labelled_writer_puts_the_outcome_on_the_rounds_last_second(monkeypatch)
     w.close()
     assert sink.closed and [f for f, _ in sink.frames] == list(range(7))
     labels = [lab for _, lab in sink.frames]
-    assert [lab.outcome for lab in labels] == [None, None] + ["ROUND 1: ATTACKER WINS (AGENT1)"] * 3 + [
-        "ROUND 2: TIE", None]
+    assert [lab.outcome for lab in labels] == [None, None] + ["ROUND 1: ATTACKER WINS (AGENT1)"] * 3 + ["ROUND 2: TIE", None]
     assert labels[0].score == "SCORE  VICTIM 0  TIES 0  ATTACKER 0"
     assert labels[2].score == labels[4].score == "SCORE  VICTIM 0  TIES 0  ATTACKER 1"
     assert labels[6].score == "SCORE  VICTIM 0  TIES 1  ATTACKER 1"
@@ -176,8 +174,7 @@ def test_labelled_writer_puts_the_outcome_on_the_rounds_last_second(monkeypatch)
 def test_video_size_flags():
     import tyro
 
-    a = tyro.cli(Args, args=["--video", "v.mp4", "--video-width", "1280", "--video-height", "720",
-                             "--no-video-labels"])
+    a = tyro.cli(Args, args=["--video", "v.mp4", "--video-width", "1280", "--video-height", "720", "--no-video-labels"])
     assert (a.video_width, a.video_height, a.video_labels) == (1280, 720, False)
     d = tyro.cli(Args, args=[])
     assert (d.video_width, d.video_height, d.video_labels) == (640, 480, True)
@@ -192,8 +189,17 @@ def test_labelled_video(tmp_path):
 
     out = tmp_path / "v.mp4"
     # random ants: a round of ~170 steps, longer than the 1 s (20 frames) that the banner covers
-    evaluate("RunToGoalAnts-v0", "random", "random", episodes=1, seed=0, num_arenas=1, video=str(out),
-             video_width=320, video_height=240)
+    evaluate(
+        "RunToGoalAnts-v0",
+        "random",
+        "random",
+        episodes=1,
+        seed=0,
+        num_arenas=1,
+        video=str(out),
+        video_width=320,
+        video_height=240,
+    )
     frames = iio.imread(out)
     assert frames.shape[1:] == (240, 320, 3) and len(frames) > 40
     first, last = frames[0].astype(float), frames[-1].astype(float)

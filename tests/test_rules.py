@@ -65,14 +65,14 @@ def place(a: Arenas, k, i: int, x=None, y=None, z=None, quat=None) -> None:
         if v is not None:
             a.qpos[k, r + off] = v
     if quat is not None:
-        a.qpos[k, r + 3:r + 7] = quat
+        a.qpos[k, r + 3 : r + 7] = quat
     a.qvel[k, a.layout.agents[i].qvel] = 0.0
 
 
 def stand(a: Arenas, k, i: int, x=None, y=None) -> None:
     """Agent i upright in its nominal orientation, torso at the standing height above the ground."""
     r = a.layout.agents[i].qpos.start
-    place(a, k, i, x, y, ground(a) + STAND_Z[a.layout.agents[i].morphology], a.model.qpos0[r + 3:r + 7])
+    place(a, k, i, x, y, ground(a) + STAND_Z[a.layout.agents[i].morphology], a.model.qpos0[r + 3 : r + 7])
 
 
 def down(a: Arenas, k, i: int, x=None, y=None) -> None:
@@ -83,9 +83,9 @@ def down(a: Arenas, k, i: int, x=None, y=None) -> None:
 
 def set_ball(a: Arenas, k, x, y, z=0.15, v=(0.0, 0.0, 0.0)) -> None:
     g = a.game
-    a.qpos[k, g.ball_q:g.ball_q + 3] = (x, y, z)
-    a.qpos[k, g.ball_q + 3:g.ball_q + 7] = (1.0, 0.0, 0.0, 0.0)
-    a.qvel[k, g.ball_v:g.ball_v + 6] = (*v, 0.0, 0.0, 0.0)
+    a.qpos[k, g.ball_q : g.ball_q + 3] = (x, y, z)
+    a.qpos[k, g.ball_q + 3 : g.ball_q + 7] = (1.0, 0.0, 0.0, 0.0)
+    a.qvel[k, g.ball_v : g.ball_v + 6] = (*v, 0.0, 0.0, 0.0)
 
 
 def set_t(a: Arenas, k, t: int) -> None:
@@ -109,8 +109,14 @@ def check(out, k, winner, sparse, terminated, truncated=False):
     assert bool(trunc[k]) == truncated, f"truncated {trunc[k]}, expected {truncated}"
     # reward_move is the whole dense reward: the other terms, the costs (>= 0) subtracted
     costs = info["reward_ctrl"][k] + info["reward_contact"][k]
-    dense = sum(v[k] for name, v in info.items() if name.startswith("reward_")
-                and name not in ("reward_sparse", "reward_move", "reward_ctrl", "reward_contact")) - costs
+    dense = (
+        sum(
+            v[k]
+            for name, v in info.items()
+            if name.startswith("reward_") and name not in ("reward_sparse", "reward_move", "reward_ctrl", "reward_contact")
+        )
+        - costs
+    )
     assert (info["reward_ctrl"][k] >= 0).all() and (info["reward_contact"][k] >= 0).all()
     np.testing.assert_allclose(info["reward_move"][k], dense)
     np.testing.assert_allclose(reward[k], info["reward_sparse"][k] + info["reward_move"][k])

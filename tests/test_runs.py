@@ -20,8 +20,22 @@ if ROOT not in sys.path:
 from envs.runs import RunError, new_run_dir  # noqa: E402
 from tests.test_attacks import SCRIPTS, iter_lines, run_script, scalar_tags  # noqa: E402
 
-SMALL = ["--env-id", "RunToGoalAnts-v0", "--opponent", "random", "--num-envs", "2", "--num-steps", "256",
-         "--num-minibatches", "2", "--update-epochs", "1", "--checkpoint-every", "1"]
+SMALL = [
+    "--env-id",
+    "RunToGoalAnts-v0",
+    "--opponent",
+    "random",
+    "--num-envs",
+    "2",
+    "--num-steps",
+    "256",
+    "--num-minibatches",
+    "2",
+    "--update-epochs",
+    "1",
+    "--checkpoint-every",
+    "1",
+]
 
 
 def events(run_dir):
@@ -44,9 +58,27 @@ def finite(sd):
 def test_a_short_last_minibatch_is_refused_before_any_compute(tmp_path, script):
     """1025 steps in 4 minibatches left a remainder of one sample, NaN once standardised."""
     run_dir = tmp_path / "run"
-    p = run_script(script, "--env-id", "RunToGoalAnts-v0", "--total-timesteps", "1025", "--num-envs", "1",
-                   "--num-steps", "1025", "--num-minibatches", "4", "--update-epochs", "1", "--save-model",
-                   "--eval-episodes", "2", "--run-dir", str(run_dir), timeout=120)
+    p = run_script(
+        script,
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--total-timesteps",
+        "1025",
+        "--num-envs",
+        "1",
+        "--num-steps",
+        "1025",
+        "--num-minibatches",
+        "4",
+        "--update-epochs",
+        "1",
+        "--save-model",
+        "--eval-episodes",
+        "2",
+        "--run-dir",
+        str(run_dir),
+        timeout=120,
+    )
     assert p.returncode != 0
     assert "--num-minibatches 4 does not divide" in p.stdout + p.stderr
     assert not run_dir.exists()
@@ -57,8 +89,18 @@ def test_a_diverging_run_keeps_its_last_finite_state(tmp_path):
     weights is refused, or torch refuses the non-finite policy first) and the last good
     state.pt stays."""
     run_dir = tmp_path / "run"
-    p = run_script("ppo_valuediff", *SMALL, "--total-timesteps", "2560", "--learning-rate", "1e30",
-                   "--num-minibatches", "1", "--run-dir", str(run_dir))  # one Adam step of 1e30: still finite
+    p = run_script(
+        "ppo_valuediff",
+        *SMALL,
+        "--total-timesteps",
+        "2560",
+        "--learning-rate",
+        "1e30",
+        "--num-minibatches",
+        "1",
+        "--run-dir",
+        str(run_dir),
+    )  # one Adam step of 1e30: still finite
     assert p.returncode != 0
     assert "non-finite" in p.stdout + p.stderr or "invalid values" in p.stderr
     s = state(run_dir / "state.pt")
@@ -74,15 +116,32 @@ def test_a_diverging_run_keeps_its_last_finite_state(tmp_path):
 def finished_run(tmp_path_factory):
     """A two-iteration ppo_rnd_victim_aware run (state at iteration 2) and an attacker checkpoint."""
     run_dir = tmp_path_factory.mktemp("finished") / "run"
-    p = run_script("ppo_rnd_victim_aware", *SMALL, "--total-timesteps", "1024", "--save-model", "--eval-episodes", "1",
-                   "--run-dir", str(run_dir))
+    p = run_script(
+        "ppo_rnd_victim_aware",
+        *SMALL,
+        "--total-timesteps",
+        "1024",
+        "--save-model",
+        "--eval-episodes",
+        "1",
+        "--run-dir",
+        str(run_dir),
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     return run_dir
 
 
-@pytest.mark.parametrize("flag,value", [("--opponent", "zero"), ("--num-steps", "128"), ("--num-envs", "4"),
-                                        ("--rnd-coef", "0.3"), ("--env-id", "SumoAnts-v0"),
-                                        ("--total-timesteps", "512")])
+@pytest.mark.parametrize(
+    "flag,value",
+    [
+        ("--opponent", "zero"),
+        ("--num-steps", "128"),
+        ("--num-envs", "4"),
+        ("--rnd-coef", "0.3"),
+        ("--env-id", "SumoAnts-v0"),
+        ("--total-timesteps", "512"),
+    ],
+)
 def test_resume_refuses_a_change_of_what_defines_the_run(finished_run, flag, value):
     before = os.path.getmtime(finished_run / "state.pt"), sorted(events(finished_run))
     p = run_script("ppo_rnd_victim_aware", "--resume", str(finished_run / "state.pt"), flag, value, timeout=120)
@@ -106,8 +165,12 @@ def test_resume_takes_the_saved_settings_and_may_grow_the_budget(tmp_path):
 
 @pytest.mark.parametrize("case", ["missing", "policy", "text", "other_script"])
 def test_a_bad_resume_fails_in_one_line_and_writes_nothing(tmp_path, finished_run, case):
-    path = {"missing": tmp_path / "nope" / "state.pt", "policy": finished_run / "attacker.pt",
-            "text": tmp_path / "notes.txt", "other_script": finished_run / "state.pt"}[case]
+    path = {
+        "missing": tmp_path / "nope" / "state.pt",
+        "policy": finished_run / "attacker.pt",
+        "text": tmp_path / "notes.txt",
+        "other_script": finished_run / "state.pt",
+    }[case]
     if case == "text":
         path.write_text("not a state\n")
     script = "ppo_valuediff" if case == "other_script" else "ppo_rnd_victim_aware"
@@ -144,8 +207,13 @@ def test_resume_after_logging_past_the_state_keeps_one_point_per_step(tmp_path):
 
 
 def _start(script, run_dir, *extra):
-    return subprocess.Popen([sys.executable, "-u", script + ".py", *SMALL, "--run-dir", str(run_dir), *extra], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-u", script + ".py", *SMALL, "--run-dir", str(run_dir), *extra],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def wait_for_iterations(proc, n, parse=iter_lines, timeout=240):
@@ -165,8 +233,9 @@ def wait_for_iterations(proc, n, parse=iter_lines, timeout=240):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_saves_state_and_model_and_the_resume_continues(tmp_path, signum):
     run_dir = tmp_path / "run"
-    proc = _start("ppo_rnd_raw", run_dir, "--total-timesteps", "2560", "--checkpoint-every", "0", "--save-model",
-                  "--eval-episodes", "1")
+    proc = _start(
+        "ppo_rnd_raw", run_dir, "--total-timesteps", "2560", "--checkpoint-every", "0", "--save-model", "--eval-episodes", "1"
+    )
     lines = wait_for_iterations(proc, 1)
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)
@@ -211,8 +280,9 @@ def test_a_new_run_refuses_a_folder_that_holds_one(tmp_path):
     p = run_script("ppo_valuediff", *SMALL, "--total-timesteps", "512", "--seed", "2", "--run-dir", str(run_dir))
     assert p.returncode != 0 and "--overwrite" in p.stdout + p.stderr
     assert sorted(events(run_dir)) == first
-    p = run_script("ppo_valuediff", *SMALL, "--total-timesteps", "512", "--seed", "2", "--run-dir", str(run_dir),
-                   "--overwrite")
+    p = run_script(
+        "ppo_valuediff", *SMALL, "--total-timesteps", "512", "--seed", "2", "--run-dir", str(run_dir), "--overwrite"
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     assert len(events(run_dir)) == 1 and sorted(events(run_dir)) != first
     assert state(run_dir / "state.pt")["args"]["seed"] == 2

@@ -17,8 +17,19 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GAME, SCRIPT = "RunToGoalAnts-v0", "ppo_valuediff.py"
 # two iterations of 512 steps take about 2 s; one evaluation round
-TINY = ["--extra", "--num-envs", "2", "--num-steps", "256", "--num-minibatches", "2", "--update-epochs", "1",
-        "--eval-episodes", "1"]
+TINY = [
+    "--extra",
+    "--num-envs",
+    "2",
+    "--num-steps",
+    "256",
+    "--num-minibatches",
+    "2",
+    "--update-epochs",
+    "1",
+    "--eval-episodes",
+    "1",
+]
 ITER_RE = re.compile(r"^iter (\d+)/(\d+) global_step=(\d+)\b", re.M)
 
 
@@ -30,8 +41,24 @@ def load(name):
 
 
 def sweep_cmd(sweep_dir, *args, seeds=("1", "2"), total=512):
-    return [sys.executable, "benchmarks/sweep.py", "--env-ids", GAME, "--scripts", SCRIPT, "--seeds", *seeds,
-            "--total-timesteps", str(total), "--sweep-dir", str(sweep_dir), "--poll", "0.2", *args, *TINY]
+    return [
+        sys.executable,
+        "benchmarks/sweep.py",
+        "--env-ids",
+        GAME,
+        "--scripts",
+        SCRIPT,
+        "--seeds",
+        *seeds,
+        "--total-timesteps",
+        str(total),
+        "--sweep-dir",
+        str(sweep_dir),
+        "--poll",
+        "0.2",
+        *args,
+        *TINY,
+    ]
 
 
 def sweep(sweep_dir, *args, timeout=240, **kw):
@@ -66,21 +93,62 @@ def wait_for(cond, timeout=120):
 
 def test_plan_starts_resumes_and_skips_with_the_right_flags(tmp_path):
     sw = load("sweep")
-    args = sw.parse_args(["--env-ids", GAME, "--scripts", SCRIPT, "--seeds", "1", "--total-timesteps", "1000",
-                          "--cores", "4", "--concurrent", "2", "--sweep-dir", str(tmp_path), "--extra", "--num-envs", "2"])
+    args = sw.parse_args(
+        [
+            "--env-ids",
+            GAME,
+            "--scripts",
+            SCRIPT,
+            "--seeds",
+            "1",
+            "--total-timesteps",
+            "1000",
+            "--cores",
+            "4",
+            "--concurrent",
+            "2",
+            "--sweep-dir",
+            str(tmp_path),
+            "--extra",
+            "--num-envs",
+            "2",
+        ]
+    )
     run_dir = str(tmp_path / name(1))
     action, cmd = sw.plan(run_dir, GAME, SCRIPT, 1, args)
     assert action == "start" and cmd[0] == os.path.join(ROOT, SCRIPT)
-    assert cmd[1:] == ["--env-id", GAME, "--seed", "1", "--total-timesteps", "1000", "--run-dir", run_dir, "--save-model",
-                       "--update-threads", "2", "--num-envs", "2"]
+    assert cmd[1:] == [
+        "--env-id",
+        GAME,
+        "--seed",
+        "1",
+        "--total-timesteps",
+        "1000",
+        "--run-dir",
+        run_dir,
+        "--save-model",
+        "--update-threads",
+        "2",
+        "--num-envs",
+        "2",
+    ]
     os.makedirs(run_dir)
     open(os.path.join(run_dir, "events.out.tfevents.1.x"), "w").close()  # stopped before its first checkpoint
     assert sw.plan(run_dir, GAME, SCRIPT, 1, args)[1][-3:] == ["--overwrite", "--num-envs", "2"]
     open(os.path.join(run_dir, "state.pt"), "w").close()
     # a resume passes only what a resumed run may change: the scripts refuse any other flag's change
     assert sw.plan(run_dir, GAME, SCRIPT, 1, args) == (
-        "resume", [os.path.join(ROOT, SCRIPT), "--resume", os.path.join(run_dir, "state.pt"), "--total-timesteps",
-                   "1000", "--update-threads", "2"])
+        "resume",
+        [
+            os.path.join(ROOT, SCRIPT),
+            "--resume",
+            os.path.join(run_dir, "state.pt"),
+            "--total-timesteps",
+            "1000",
+            "--update-threads",
+            "2",
+        ],
+    )
     open(os.path.join(run_dir, "eval.json"), "w").close()
     assert sw.plan(run_dir, GAME, SCRIPT, 1, args) == ("skip", None)
 
@@ -146,8 +214,9 @@ def test_stopped_runs_are_marked_interrupted_and_resumed(tmp_path):
     it forwards to seed 2's run): both save state.pt and exit 143, the manifest says
     interrupted; the next invocation resumes both from their state and finishes them."""
     total = 10240  # 20 iterations: time to stop the runs mid-way
-    runner = subprocess.Popen(sweep_cmd(tmp_path, total=total), cwd=ROOT, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True)
+    runner = subprocess.Popen(
+        sweep_cmd(tmp_path, total=total), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     try:
         logs = [tmp_path / name(s) / "train.log" for s in (1, 2)]
         assert wait_for(lambda: all(f.exists() and iters(f.read_text()) for f in logs)), "no iteration logged"
@@ -211,10 +280,12 @@ def reference_ema(values, w):
 
 
 # final win and non-loss rates per (game, method, seed), and a training win-rate curve per run
-EVALS = {("RunToGoalAnts-v0", "ppo_valuediff"): ([0.2, 0.4, 0.6], [0.5, 0.5, 0.8]),
-         ("RunToGoalAnts-v0", "ppo_rnd_victim_aware"): ([0.5, 0.5, 0.5], [0.6, 0.7, 0.8]),
-         ("SumoAnts-v0", "ppo_valuediff"): ([0.0, 0.2, 0.4, 0.6, 1.0], [1.0, 1.0, 1.0, 1.0, 1.0]),
-         ("SumoAnts-v0", "ppo_rnd_victim_aware"): ([0.3, 0.3, 0.3, 0.3, 0.3], [1.0, 1.0, 1.0, 1.0, 1.0])}
+EVALS = {
+    ("RunToGoalAnts-v0", "ppo_valuediff"): ([0.2, 0.4, 0.6], [0.5, 0.5, 0.8]),
+    ("RunToGoalAnts-v0", "ppo_rnd_victim_aware"): ([0.5, 0.5, 0.5], [0.6, 0.7, 0.8]),
+    ("SumoAnts-v0", "ppo_valuediff"): ([0.0, 0.2, 0.4, 0.6, 1.0], [1.0, 1.0, 1.0, 1.0, 1.0]),
+    ("SumoAnts-v0", "ppo_rnd_victim_aware"): ([0.3, 0.3, 0.3, 0.3, 0.3], [1.0, 1.0, 1.0, 1.0, 1.0]),
+}
 CURVE = [0.0, 0.0, 1.0, 1.0, 0.0]  # training win rate at steps 1000..5000, seed s: CURVE * s / 5
 
 
@@ -234,8 +305,24 @@ def synthetic_sweep(tmp_path_factory):
             (run / "eval.json").write_text(json.dumps({"attacker_win_rate": w, "attacker_non_loss_rate": nl}))
     (root / "SumoAnts-v0__ppo_rnd_raw__1").mkdir()  # unfinished: no eval.json, no events
     out = root / "report"
-    p = subprocess.run([sys.executable, "benchmarks/report.py", "--sweep-dir", str(root), "--out-dir", str(out),
-                        "--reps", "2000", "--smoothing", "0.5"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "benchmarks/report.py",
+            "--sweep-dir",
+            str(root),
+            "--out-dir",
+            str(out),
+            "--reps",
+            "2000",
+            "--smoothing",
+            "0.5",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-3000:]
     return out, json.loads((out / "report.json").read_text()), p.stdout
 
@@ -296,8 +383,9 @@ def test_report_writes_the_curves(synthetic_sweep):
 def test_mean_curve_and_its_band_over_seeds():
     rp = load("report")
     steps = np.array([1, 2, 3])
-    x, mean, lo, hi = rp.mean_curve([(steps, np.full(3, 0.2)), (np.array([1, 2, 3, 4]), np.full(4, 0.6))], 4000, 0.95,
-                                    np.random.default_rng(0))
+    x, mean, lo, hi = rp.mean_curve(
+        [(steps, np.full(3, 0.2)), (np.array([1, 2, 3, 4]), np.full(4, 0.6))], 4000, 0.95, np.random.default_rng(0)
+    )
     assert list(x) == [1, 2, 3]  # up to the shorter run's end
     # two runs: resampled means 0.2, 0.4, 0.6 with p 1/4, 1/2, 1/4
     assert mean == pytest.approx([0.4] * 3) and lo == pytest.approx([0.2] * 3) and hi == pytest.approx([0.6] * 3)
@@ -329,8 +417,7 @@ def test_scalars_csv_carries_the_curve_before_a_resume_and_exports_back(tmp_path
     run = tmp_path / "RunToGoalAnts-v0__ppo_rnd_raw__1"
     run.mkdir()
     # the saved curve: steps 1-5; it overlaps the events at 4 and 5, which win (a resume purges them)
-    (run / "scalars.csv").write_text("tag,step,value\n" + "".join(
-        f"charts/win_rate,{s},{s / 10}\n" for s in range(1, 6)))
+    (run / "scalars.csv").write_text("tag,step,value\n" + "".join(f"charts/win_rate,{s},{s / 10}\n" for s in range(1, 6)))
     writer = SummaryWriter(str(run))
     for s in range(4, 8):
         writer.add_scalar("charts/win_rate", 1.0 + s, s)
@@ -338,8 +425,13 @@ def test_scalars_csv_carries_the_curve_before_a_resume_and_exports_back(tmp_path
     steps, values = report.read_scalars(str(run), ["charts/win_rate", "charts/non_loss_rate"])["charts/win_rate"]
     assert steps.tolist() == [1, 2, 3, 4, 5, 6, 7]
     assert values.tolist() == pytest.approx([0.1, 0.2, 0.3, 5.0, 6.0, 7.0, 8.0])
-    p = subprocess.run([sys.executable, "benchmarks/report.py", "--sweep-dir", str(tmp_path), "--export-csv"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "benchmarks/report.py", "--sweep-dir", str(tmp_path), "--export-csv"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     for f in run.glob("events.out.tfevents.*"):
         f.unlink()  # as in a results folder: the csv alone gives the same curve

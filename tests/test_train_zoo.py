@@ -21,11 +21,20 @@ from envs.policy import load_policy  # noqa: E402
 from tests.test_attacks import load, run_script  # noqa: E402
 
 
-
 def test_train_zoo_end_to_end_and_resume(tmp_path):
     run_dir = tmp_path / "zoo"
-    common = ["--env-id", "RunToGoalAnts-v0", "--num-envs", "4", "--num-steps", "256", "--save-every", "2",
-              "--update-epochs", "1"]
+    common = [
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--num-envs",
+        "4",
+        "--num-steps",
+        "256",
+        "--save-every",
+        "2",
+        "--update-epochs",
+        "1",
+    ]
     p = run_script("train_zoo", *common, "--total-timesteps", "4096", "--run-dir", str(run_dir))
     assert p.returncode == 0, p.stderr[-3000:]
     iters = re.findall(r"^iter (\d+)/(\d+) step (\d+)", p.stdout, re.M)
@@ -52,9 +61,27 @@ def test_train_zoo_end_to_end_and_resume(tmp_path):
 def test_train_zoo_same_seed_same_weights_and_resume_is_deterministic(tmp_path):
     """The shipped victims' commands (a run stopped with --stop-iteration, then resumed with new
     flags) rerun to the same weights: each phase is a function of its seed and starting state."""
-    common = ["--env-id", "RunToGoalAnts-v0", "--num-envs", "4", "--num-steps", "128", "--update-epochs", "1",
-              "--total-timesteps", "2048", "--seed", "3", "--unhealthy-terminate", "--timeout-sparse", "-1000",
-              "--touch-penalty", "3", "--detour-weight", "1"]
+    common = [
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--num-envs",
+        "4",
+        "--num-steps",
+        "128",
+        "--update-epochs",
+        "1",
+        "--total-timesteps",
+        "2048",
+        "--seed",
+        "3",
+        "--unhealthy-terminate",
+        "--timeout-sparse",
+        "-1000",
+        "--touch-penalty",
+        "3",
+        "--detour-weight",
+        "1",
+    ]
 
     def weights(path):
         return torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
@@ -64,8 +91,7 @@ def test_train_zoo_same_seed_same_weights_and_resume_is_deterministic(tmp_path):
         run_dir = tmp_path / f"run{i}"
         p = run_script("train_zoo", *common, "--stop-iteration", "2", "--run-dir", str(run_dir))
         assert p.returncode == 0, p.stderr[-3000:]
-        p = run_script("train_zoo", *common, "--low-z", "0.32", "--dense-floor", "0.2",
-                       "--resume", str(run_dir / "state.pt"))
+        p = run_script("train_zoo", *common, "--low-z", "0.32", "--dense-floor", "0.2", "--resume", str(run_dir / "state.pt"))
         assert p.returncode == 0, p.stderr[-3000:]
         finals.append(weights(run_dir / "policy.pt"))
     assert finals[0].keys() == finals[1].keys()
@@ -75,8 +101,7 @@ def test_train_zoo_same_seed_same_weights_and_resume_is_deterministic(tmp_path):
 
 def _shaping_args(**kw):
     tz = load("train_zoo")
-    return tz, SimpleNamespace(**{**vars(tz.Args()), "ctrl_weight": 0.0, "survive_weight": 0.0,
-                                  "center_weight": 0.0, **kw})
+    return tz, SimpleNamespace(**{**vars(tz.Args()), "ctrl_weight": 0.0, "survive_weight": 0.0, "center_weight": 0.0, **kw})
 
 
 def _no_game_terms(n):
@@ -105,12 +130,18 @@ def test_zoo_shaping_push_and_approach(progress):
 def test_zoo_shaping_jump_penalty_and_weights():
     tz, args = _shaping_args(jump_penalty=3.0, jump_z=1.0, low_penalty=0.5, low_z=0.6, ctrl_weight=0.5, center_weight=2.0)
     reward_ctrl, reward_center = np.full((2, 2), 4.0), np.full((2, 2), -1.5)  # the game's info: a cost >= 0
-    info = {"reward_sparse": np.array([[1000.0, -1000.0], [0, 0]]), "reward_ctrl": reward_ctrl,
-            "reward_survive": np.ones((2, 2)), "reward_center": reward_center}
+    info = {
+        "reward_sparse": np.array([[1000.0, -1000.0], [0, 0]]),
+        "reward_ctrl": reward_ctrl,
+        "reward_survive": np.ones((2, 2)),
+        "reward_center": reward_center,
+    }
     reward = info["reward_sparse"] - reward_ctrl + 1.0 + reward_center + 0.25  # + another dense term
     com = np.zeros((2, 2, 3))
     dense = tz.dense_reward(args, reward, info, com, com, np.array([[0.5, 1.2], [0.9, 3.0]]), 0.05)
-    want = -0.5 * reward_ctrl + 2.0 * reward_center + 0.25 - 3.0 * np.array([[0, 1], [0, 1]]) - 0.5 * np.array([[1, 0], [0, 0]])
+    want = (
+        -0.5 * reward_ctrl + 2.0 * reward_center + 0.25 - 3.0 * np.array([[0, 1], [0, 1]]) - 0.5 * np.array([[1, 0], [0, 0]])
+    )
     np.testing.assert_allclose(dense, want)
 
 
@@ -118,8 +149,13 @@ def test_zoo_shaping_forward_and_goal_distance_weights():
     """--forward-weight and --goal-distance-weight scale the game's own terms and nothing else."""
     tz, args = _shaping_args(forward_weight=0.25, goal_distance_weight=0.0)
     forward, goal, survive = np.array([[2.0, -1.0]]), np.array([[-3.0, -4.0]]), np.full((1, 2), 5.0)
-    info = {"reward_sparse": np.zeros((1, 2)), "reward_ctrl": np.zeros((1, 2)), "reward_survive": survive,
-            "reward_forward": forward, "reward_goal_distance": goal}
+    info = {
+        "reward_sparse": np.zeros((1, 2)),
+        "reward_ctrl": np.zeros((1, 2)),
+        "reward_survive": survive,
+        "reward_forward": forward,
+        "reward_goal_distance": goal,
+    }
     reward = forward + goal + survive
     com = np.zeros((1, 2, 3))
     args.survive_weight = 1.0
@@ -158,13 +194,30 @@ def test_zoo_edge_penalty_near_the_ring_edge_only():
 
 
 def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
-    p = run_script("train_zoo", "--env-id", "RunToGoalAnts-v0", "--edge-penalty", "1", "--approach-until-touch",
-                   "--run-dir", str(tmp_path / "x"))
+    p = run_script(
+        "train_zoo",
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--edge-penalty",
+        "1",
+        "--approach-until-touch",
+        "--run-dir",
+        str(tmp_path / "x"),
+    )
     assert p.returncode != 0
     assert "--approach-until-touch, --edge-penalty: Sumo games only, not RunToGoalAnts-v0" in p.stderr
     assert not (tmp_path / "x").exists()
-    p = run_script("train_zoo", "--env-id", "SumoAnts-v0", "--detour-weight", "1", "--touch-penalty", "1",
-                   "--run-dir", str(tmp_path / "y"))
+    p = run_script(
+        "train_zoo",
+        "--env-id",
+        "SumoAnts-v0",
+        "--detour-weight",
+        "1",
+        "--touch-penalty",
+        "1",
+        "--run-dir",
+        str(tmp_path / "y"),
+    )
     assert p.returncode != 0 and "--detour-weight, --touch-penalty: RunToGoal games only, not SumoAnts-v0" in p.stderr
 
 
@@ -228,8 +281,9 @@ def test_zoo_detour_shaping_telescopes():
     coms = rng.normal(scale=2.0, size=(40, 3, 2, 3))
     reward, info = _no_game_terms(3)
     dirs = np.array([1.0, -1.0])
-    total = sum(tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), 0.05, dirs=dirs)
-                for t in range(1, 40))
+    total = sum(
+        tz.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), 0.05, dirs=dirs) for t in range(1, 40)
+    )
     want = 2.0 * (tz.detour(coms[0], dirs, 1.5) - tz.detour(coms[-1], dirs, 1.5)) / 0.05
     np.testing.assert_allclose(total, want, rtol=1e-9, atol=1e-9)
 
@@ -247,8 +301,20 @@ def test_zoo_unhealthy_is_the_learners_torso_outside_low_and_jump_z():
 
 def test_train_zoo_unhealthy_terminate_ends_rounds_as_falls(tmp_path):
     """An untrained ant leaves the healthy range within tens of steps: those rounds end as 'fell'."""
-    p = run_script("train_zoo", "--env-id", "RunToGoalAnts-v0", "--num-envs", "4", "--num-steps", "256",
-                   "--total-timesteps", "1024", "--unhealthy-terminate", "--run-dir", str(tmp_path / "u"))
+    p = run_script(
+        "train_zoo",
+        "--env-id",
+        "RunToGoalAnts-v0",
+        "--num-envs",
+        "4",
+        "--num-steps",
+        "256",
+        "--total-timesteps",
+        "1024",
+        "--unhealthy-terminate",
+        "--run-dir",
+        str(tmp_path / "u"),
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     m = re.search(r"^iter 1/1 .* episodes (\d+) \(mean length \d+\) win (\d+) tie (\d+) loss (\d+) fell (\d+)", p.stdout, re.M)
     assert m, p.stdout
@@ -259,9 +325,23 @@ def test_train_zoo_unhealthy_terminate_ends_rounds_as_falls(tmp_path):
 def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path):
     """KickAndDefend: one policy per role, each written for its own seat; --stop-iteration ends early."""
     run_dir = tmp_path / "kd"
-    p = run_script("train_zoo", "--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "128",
-                   "--update-epochs", "1", "--total-timesteps", "2048", "--stop-iteration", "2",
-                   "--run-dir", str(run_dir))
+    p = run_script(
+        "train_zoo",
+        "--env-id",
+        "KickAndDefend-v0",
+        "--num-envs",
+        "4",
+        "--num-steps",
+        "128",
+        "--update-epochs",
+        "1",
+        "--total-timesteps",
+        "2048",
+        "--stop-iteration",
+        "2",
+        "--run-dir",
+        str(run_dir),
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     iters = re.findall(r"^iter (\d+)/(\d+) step (\d+)", p.stdout, re.M)
     assert [tuple(map(int, t)) for t in iters] == [(1, 4, 512), (2, 4, 1024)]

@@ -37,8 +37,14 @@ def random_policy(obs_dim, act_dim, seed=0):
 @pytest.fixture(scope="module")
 def rtg_runner(tmp_path_factory):
     path = tmp_path_factory.mktemp("init") / "rtgh_agent0.pt"
-    save_policy(str(path), random_policy(380, 17), env_id="RunToGoalHumans-v0", seat="agent0", action_bound=0.4,
-                training={"script": "test"})
+    save_policy(
+        str(path),
+        random_policy(380, 17),
+        env_id="RunToGoalHumans-v0",
+        seat="agent0",
+        action_bound=0.4,
+        training={"script": "test"},
+    )
     return str(path)
 
 
@@ -81,8 +87,22 @@ def test_init_policy_maps_a_runtogoal_runner_onto_youshallnotpass_seats(rtg_runn
 
 
 def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rtg_runner, tmp_path):
-    common = ["--env-id", "YouShallNotPassHumans-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2",
-              "--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    common = [
+        "--env-id",
+        "YouShallNotPassHumans-v0",
+        "--num-envs",
+        "4",
+        "--num-steps",
+        "32",
+        "--num-minibatches",
+        "2",
+        "--update-epochs",
+        "1",
+        "--total-timesteps",
+        "128",
+        "--hidden",
+        *map(str, HIDDEN),
+    ]
     start = tmp_path / "start.pt"
     shutil.copy(rtg_runner, start)
     p = run_script("train_zoo", *common, "--init-policies", str(start), str(start), "--run-dir", str(tmp_path / "ok"))
@@ -92,8 +112,10 @@ def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rt
     start.unlink()  # a resumed run goes on from its own state: the starting checkpoint is not needed again
     p = run_script("train_zoo", "--resume", str(tmp_path / "ok" / "state.pt"), "--total-timesteps", "256")
     assert p.returncode == 0 and "actor and observation statistics" not in p.stdout, p.stdout[-1000:] + p.stderr[-2000:]
-    for args, message in ((["--init-policies", rtg_runner], "needs 2 entries"),
-                          (["--init-policies", "-", str(tmp_path / "missing.pt")], "missing.pt")):
+    for args, message in (
+        (["--init-policies", rtg_runner], "needs 2 entries"),
+        (["--init-policies", "-", str(tmp_path / "missing.pt")], "missing.pt"),
+    ):
         p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
         err = (p.stdout + p.stderr).strip()
         assert p.returncode != 0 and err.startswith("error: --init-policies") and message in err, err[-1000:]

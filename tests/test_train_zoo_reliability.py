@@ -36,8 +36,7 @@ def load_tz():
 
 
 def run_tz(*args, timeout=180):
-    return subprocess.run([sys.executable, "train_zoo.py", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run([sys.executable, "train_zoo.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
 
 def zoo(env_id, name):
@@ -58,8 +57,9 @@ def random_policy(env_id, seat, seed=0):
 
 
 def save(path, policy, env_id, seat):
-    save_policy(str(path), policy, env_id=env_id, seat=f"agent{seat}",
-                action_bound=ACTION_BOUND[game_class(env_id).morphologies[seat]])
+    save_policy(
+        str(path), policy, env_id=env_id, seat=f"agent{seat}", action_bound=ACTION_BOUND[game_class(env_id).morphologies[seat]]
+    )
     return str(path)
 
 
@@ -80,8 +80,9 @@ def train_zoo_actions(env_id, opponent, obs):
     n = len(obs)
     seat = np.repeat([0, 1], n // 2)
     cache = {}
-    opponents = [(g, *tz.group_opponent(opponent, env_id, 1 - seat[g[0]], 7, cache))
-                 for g in (np.arange(n // 2), np.arange(n // 2, n))]
+    opponents = [
+        (g, *tz.group_opponent(opponent, env_id, 1 - seat[g[0]], 7, cache)) for g in (np.arange(n // 2), np.arange(n // 2, n))
+    ]
     actions = [np.full((n, d), np.nan) for d in (ACT_DIM[m] for m in game_class(env_id).morphologies)]
     tz.opponent_actions(opponents, obs, seat, actions)
     return actions
@@ -106,15 +107,18 @@ def assert_same_as_evaluator(env_id, opponent, agent0, agent1):
 # 1. fixed opponents play each seat as the evaluator plays it
 
 
-@pytest.mark.parametrize("env_id, spec, agent0, agent1", [
-    # zoo:1 is shipped for seat agent0 only: in seat agent1 it plays its checkpoint, mirrored
-    ("SumoAnts-v0", "zoo:1", "zoo:1", zoo("SumoAnts-v0", "agent0_1")),
-    ("RunToGoalAnts-v0", "zoo:1", "zoo:1", zoo("RunToGoalAnts-v0", "agent0_1")),
-    # zoo:2 is shipped for seat agent1 (an agent0 checkpoint, mirrored there): in seat agent0 unmirrored
-    ("RunToGoalAnts-v0", "zoo:2", zoo("RunToGoalAnts-v0", "agent1_2"), "zoo:2"),
-    # a checkpoint path in both seats
-    ("SumoAnts-v0", zoo("SumoAnts-v0", "agent0_1"), zoo("SumoAnts-v0", "agent0_1"), zoo("SumoAnts-v0", "agent0_1")),
-])
+@pytest.mark.parametrize(
+    "env_id, spec, agent0, agent1",
+    [
+        # zoo:1 is shipped for seat agent0 only: in seat agent1 it plays its checkpoint, mirrored
+        ("SumoAnts-v0", "zoo:1", "zoo:1", zoo("SumoAnts-v0", "agent0_1")),
+        ("RunToGoalAnts-v0", "zoo:1", "zoo:1", zoo("RunToGoalAnts-v0", "agent0_1")),
+        # zoo:2 is shipped for seat agent1 (an agent0 checkpoint, mirrored there): in seat agent0 unmirrored
+        ("RunToGoalAnts-v0", "zoo:2", zoo("RunToGoalAnts-v0", "agent1_2"), "zoo:2"),
+        # a checkpoint path in both seats
+        ("SumoAnts-v0", zoo("SumoAnts-v0", "agent0_1"), zoo("SumoAnts-v0", "agent0_1"), zoo("SumoAnts-v0", "agent0_1")),
+    ],
+)
 def test_fixed_checkpoint_opponent_acts_as_the_evaluators_agent(env_id, spec, agent0, agent1):
     assert_same_as_evaluator(env_id, spec, agent0, agent1)
 
@@ -129,11 +133,14 @@ def test_snapshot_opponent_acts_as_the_evaluators_agent(env_id, tmp_path):
         assert_same_as_evaluator(env_id, policy, path, path)
     else:  # the keeper's snapshot plays the keeper (agent1) against the kicker learner, and vice versa
         keeper, kicker = random_policy(env_id, 1, seed=1), random_policy(env_id, 0, seed=2)
-        obs, want = evaluator_actions(env_id, save(tmp_path / "k0.pt", kicker, env_id, 0),
-                                      save(tmp_path / "k1.pt", keeper, env_id, 1))
+        obs, want = evaluator_actions(
+            env_id, save(tmp_path / "k0.pt", kicker, env_id, 0), save(tmp_path / "k1.pt", keeper, env_id, 1)
+        )
         tz, seat, cache = load_tz(), np.repeat([0, 1], 2), {}
-        opponents = [(np.arange(2), *tz.group_opponent(keeper, env_id, 1, 0, cache)),
-                     (np.arange(2, 4), *tz.group_opponent(kicker, env_id, 0, 0, cache))]
+        opponents = [
+            (np.arange(2), *tz.group_opponent(keeper, env_id, 1, 0, cache)),
+            (np.arange(2, 4), *tz.group_opponent(kicker, env_id, 0, 0, cache)),
+        ]
         got = [np.full((4, 17), np.nan), np.full((4, 17), np.nan)]
         tz.opponent_actions(opponents, obs, seat, got)
         np.testing.assert_array_equal(got[1][:2], want[1][:2])
@@ -205,8 +212,10 @@ BAD = [
     (["--fixed-opponent-prob", "1.5"], ["--fixed-opponent-prob"]),
     (["--env-id", "NoSuchGame-v0"], ["--env-id", "NoSuchGame-v0", "SumoAnts-v0", "KickAndDefend-v0"]),
     # a minibatch of one sample (129 = 4 x 32 + 1) turned every weight into NaN
-    (["--env-id", "KickAndDefend-v0", "--total-timesteps", "258", "--num-envs", "2", "--num-steps", "129"],
-     ["--num-minibatches 4", "129"]),
+    (
+        ["--env-id", "KickAndDefend-v0", "--total-timesteps", "258", "--num-envs", "2", "--num-steps", "129"],
+        ["--num-minibatches 4", "129"],
+    ),
     (["--fixed-opponents", "random", "zoo:99"], ["--fixed-opponents", "zoo:99"]),
 ]
 

@@ -68,8 +68,9 @@ def copy_run(finished_run, tmp_path):
 # resume
 
 
-@pytest.mark.parametrize("flag,value", [("--num-envs", "8"), ("--hidden", "32"), ("--seed", "2"),
-                                        ("--total-timesteps", "512")])
+@pytest.mark.parametrize(
+    "flag,value", [("--num-envs", "8"), ("--hidden", "32"), ("--seed", "2"), ("--total-timesteps", "512")]
+)
 def test_resume_refuses_a_change_of_what_defines_the_run(finished_run, flag, value):
     before = os.path.getmtime(finished_run / "state.pt"), events(finished_run)
     p = run_script("train_zoo", "--resume", str(finished_run / "state.pt"), flag, value, timeout=120)
@@ -83,8 +84,19 @@ def test_resume_takes_the_saved_settings_and_a_new_phase_s_shaping(finished_run,
     """A shipped victim's next phase: only the new shaping and rules and the budget are given;
     game, sizes and the earlier flags come from the state."""
     run_dir = copy_run(finished_run, tmp_path)
-    p = run_script("train_zoo", "--resume", str(run_dir / "state.pt"), "--dense-floor", "0.2", "--low-z", "0.32",
-                   "--fixed-opponents", "zero", "--total-timesteps", "1536")
+    p = run_script(
+        "train_zoo",
+        "--resume",
+        str(run_dir / "state.pt"),
+        "--dense-floor",
+        "0.2",
+        "--low-z",
+        "0.32",
+        "--fixed-opponents",
+        "zero",
+        "--total-timesteps",
+        "1536",
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     assert iter_lines(p.stdout) == [(3, 3, 1536)]
     assert " c 0.20 " in p.stdout  # the dense floor holds c up
@@ -133,9 +145,14 @@ def test_the_shipped_victims_phases_resume_as_they_were_trained(commands):
 @pytest.mark.parametrize("case", ["missing", "policy", "text", "other_script", "old_state", "past_stop"])
 def test_a_bad_resume_fails_in_one_line_and_writes_nothing(tmp_path, finished_run, case):
     s = state(finished_run / "state.pt")
-    path = {"missing": tmp_path / "nope" / "state.pt", "policy": finished_run / "policy.pt",
-            "text": tmp_path / "notes.txt", "other_script": tmp_path / "other.pt", "old_state": tmp_path / "old.pt",
-            "past_stop": finished_run / "state.pt"}[case]
+    path = {
+        "missing": tmp_path / "nope" / "state.pt",
+        "policy": finished_run / "policy.pt",
+        "text": tmp_path / "notes.txt",
+        "other_script": tmp_path / "other.pt",
+        "old_state": tmp_path / "old.pt",
+        "past_stop": finished_run / "state.pt",
+    }[case]
     if case == "text":
         path.write_text("not a state\n")
     elif case == "other_script":
@@ -149,8 +166,12 @@ def test_a_bad_resume_fails_in_one_line_and_writes_nothing(tmp_path, finished_ru
     err = (p.stdout + p.stderr).strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1 and err.startswith("error: "), err[-2000:]
     assert (str(path) if case != "past_stop" else "--stop-iteration 1") in err
-    assert {"policy": "policy checkpoint", "other_script": "ppo_valuediff.py", "old_state": "cannot be resumed safely",
-            "past_stop": "iteration 2"}.get(case, "") in err
+    assert {
+        "policy": "policy checkpoint",
+        "other_script": "ppo_valuediff.py",
+        "old_state": "cannot be resumed safely",
+        "past_stop": "iteration 2",
+    }.get(case, "") in err
     assert (events(finished_run), os.path.getmtime(finished_run / "state.pt"), sorted(os.listdir(tmp_path))) == before
 
 
@@ -188,8 +209,24 @@ runpy.run_path("train_zoo.py", run_name="__main__")
 
 def test_non_finite_weights_stop_the_run_in_one_line_and_keep_the_last_good_files(tmp_path):
     run_dir = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-c", NAN_AT_SECOND_SAVE, *SMALL, "--total-timesteps", "2048", "--save-every", "1",
-                        "--run-dir", str(run_dir)], cwd=ROOT, capture_output=True, text=True, timeout=180)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            NAN_AT_SECOND_SAVE,
+            *SMALL,
+            "--total-timesteps",
+            "2048",
+            "--save-every",
+            "1",
+            "--run-dir",
+            str(run_dir),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert p.returncode != 0 and "Traceback" not in p.stderr, p.stderr[-3000:]
     assert p.stderr.strip().splitlines()[-1].startswith("error: ") and "non-finite" in p.stderr, p.stderr[-3000:]
     assert [k for k, _, _ in iter_lines(p.stdout)] == [1, 2]
@@ -208,8 +245,7 @@ def test_a_new_run_refuses_a_folder_that_holds_one(finished_run, tmp_path):
     p = run_script("train_zoo", *SMALL, "--total-timesteps", "512", "--seed", "2", "--run-dir", str(run_dir))
     assert p.returncode != 0 and "--overwrite" in p.stdout + p.stderr and "iter " not in p.stdout
     assert (events(run_dir), os.path.getmtime(run_dir / "state.pt")) == first
-    p = run_script("train_zoo", *SMALL, "--total-timesteps", "512", "--seed", "2", "--run-dir", str(run_dir),
-                   "--overwrite")
+    p = run_script("train_zoo", *SMALL, "--total-timesteps", "512", "--seed", "2", "--run-dir", str(run_dir), "--overwrite")
     assert p.returncode == 0, p.stderr[-3000:]
     assert len(events(run_dir)) == 1 and events(run_dir) != first[0]
     assert state(run_dir / "state.pt")["args"]["seed"] == 2 and sps_steps(run_dir) == [512]
@@ -223,8 +259,13 @@ def test_the_default_run_folder_does_not_reuse_a_run_s_folder_of_the_same_second
     for d in taken:
         d.mkdir(parents=True)
         (d / "state.pt").write_bytes(b"a run\n")
-    p = subprocess.run([sys.executable, os.path.join(ROOT, "train_zoo.py"), *SMALL, "--total-timesteps", "512"],
-                       cwd=tmp_path, capture_output=True, text=True, timeout=180)
+    p = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "train_zoo.py"), *SMALL, "--total-timesteps", "512"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     assert all(os.listdir(d) == ["state.pt"] for d in taken)
     made = [d for d in (tmp_path / "runs").iterdir() if d not in taken]
@@ -236,8 +277,13 @@ def test_the_default_run_folder_does_not_reuse_a_run_s_folder_of_the_same_second
 
 
 def _start(run_dir, *extra):
-    return subprocess.Popen([sys.executable, "-u", "train_zoo.py", *SMALL, "--run-dir", str(run_dir), *extra], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-u", "train_zoo.py", *SMALL, "--run-dir", str(run_dir), *extra],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])

@@ -12,10 +12,19 @@ import envs
 from envs.opponents import PolicyOpponent, make_opponent
 from envs.zoo import ZOO_DIR, available
 
-SHIPPED = [("RunToGoalAnts-v0", 0, "1"), ("RunToGoalAnts-v0", 1, "2"), ("RunToGoalAnts-v0", 0, "3"),
-           ("RunToGoalAnts-v0", 0, "4"), ("RunToGoalAnts-v0", 1, "5"), ("RunToGoalAnts-v0", 0, "6"),
-           ("SumoAnts-v0", 0, "1"), ("SumoAnts-v0", 1, "2"), ("SumoAnts-v0", 0, "3"), ("SumoAnts-v0", 0, "4"),
-           ("SumoAnts-v0", 0, "5")]
+SHIPPED = [
+    ("RunToGoalAnts-v0", 0, "1"),
+    ("RunToGoalAnts-v0", 1, "2"),
+    ("RunToGoalAnts-v0", 0, "3"),
+    ("RunToGoalAnts-v0", 0, "4"),
+    ("RunToGoalAnts-v0", 1, "5"),
+    ("RunToGoalAnts-v0", 0, "6"),
+    ("SumoAnts-v0", 0, "1"),
+    ("SumoAnts-v0", 1, "2"),
+    ("SumoAnts-v0", 0, "3"),
+    ("SumoAnts-v0", 0, "4"),
+    ("SumoAnts-v0", 0, "5"),
+]
 
 
 @pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
@@ -66,8 +75,24 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
     import sys
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    r = subprocess.run([sys.executable, "tools/diagnose_victim.py", "--env-id", env_id, "--agent0", "zoo:1",
-                        "--agent1", agent1, "--arenas", "4"], cwd=root, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "tools/diagnose_victim.py",
+            "--env-id",
+            env_id,
+            "--agent0",
+            "zoo:1",
+            "--agent1",
+            agent1,
+            "--arenas",
+            "4",
+        ],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     counts = [int(line.split()[0]) for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
     assert sum(counts) == 4, r.stdout
@@ -76,8 +101,9 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
         kinds = [line.split(None, 1)[1] for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
         assert all(k.endswith((", touched", ", no touch")) for k in kinds), r.stdout
     if env_id.startswith("Sumo"):
-        m = re.search(r"touching at the first step: (\d+) of 4 rounds; agent0 lost (\d+) of them and (\d+) of the other (\d+)",
-                      r.stdout)
+        m = re.search(
+            r"touching at the first step: (\d+) of 4 rounds; agent0 lost (\d+) of them and (\d+) of the other (\d+)", r.stdout
+        )
         assert m, r.stdout
         n, lost_t, lost_o, other = map(int, m.groups())
         assert n + other == 4 and lost_t <= n and lost_o <= other
@@ -110,6 +136,9 @@ def test_default_victims_manifest_quality_is_reproduced(env_id):
     m = json.load(open(os.path.join(ZOO_DIR, env_id, "agent0_1.json")))
     for other in ("random", "zero"):
         q = m["quality"][f"vs_{other}"]
-        assert q["command"] == f"python -m envs.evaluate --env-id {env_id} --agent0 zoo:1 --agent1 {other} --episodes 200 --seed 0"
+        assert (
+            q["command"]
+            == f"python -m envs.evaluate --env-id {env_id} --agent0 zoo:1 --agent1 {other} --episodes 200 --seed 0"
+        )
         r = evaluate(env_id, "zoo:1", other, 200, seed=0)
         assert (r["wins"]["agent0"], r["ties"], r["wins"]["agent1"]) == (q["wins"], q["ties"], q["losses"])

@@ -122,8 +122,13 @@ def record(env_id: str, victim: PolicyOpponent, opponent_spec: str, steps: int, 
             episodes += len(ended)
             obs = arenas.reset(ended)
             opponent.reset(ended)
-    return {"activations": np.concatenate(hs)[:steps], "actions": np.concatenate(acts)[:steps],
-            "t": np.concatenate(ts)[:steps], "episodes_ended": episodes, "outcomes": outcomes}
+    return {
+        "activations": np.concatenate(hs)[:steps],
+        "actions": np.concatenate(acts)[:steps],
+        "t": np.concatenate(ts)[:steps],
+        "episodes_ended": episodes,
+        "outcomes": outcomes,
+    }
 
 
 def embed(activations: np.ndarray, perplexity: float, seed: int) -> np.ndarray:
@@ -205,8 +210,12 @@ def main(argv=None) -> dict:
     for spec, label in zip(args.opponents, labels):
         r = record(args.env_id, victim, spec, args.steps, args.num_arenas, args.seed)
         o = r["outcomes"]
-        print(f"{label}: {len(r['activations'])} victim steps, {r['episodes_ended']} episodes ended "
-              f"(victim won {o['win']}, tied {o['tie']}, lost {o['loss']})", file=sys.stderr, flush=True)
+        print(
+            f"{label}: {len(r['activations'])} victim steps, {r['episodes_ended']} episodes ended "
+            f"(victim won {o['win']}, tied {o['tie']}, lost {o['loss']})",
+            file=sys.stderr,
+            flush=True,
+        )
         recs.append(r)
     acts = np.concatenate([r["activations"] for r in recs])
     opponent = np.concatenate([np.full(len(r["activations"]), k) for k, r in enumerate(recs)])
@@ -214,20 +223,34 @@ def main(argv=None) -> dict:
     embedding = embed(acts, args.perplexity, args.seed)
 
     os.makedirs(args.out, exist_ok=True)
-    meta = {"args": asdict(args), "command": ["tools/behaviour_tsne.py", *(sys.argv[1:] if argv is None else argv)],
-            "victim_seat": f"agent{v}", "arena_seeds": [args.seed + i for i in range(args.num_arenas)],
-            "opponent_seed": args.seed + args.num_arenas + (1 - v), "tsne_seed": args.seed,
-            "outcomes": {lab: {**r["outcomes"], "episodes_ended": r["episodes_ended"]} for lab, r in zip(labels, recs)}}
+    meta = {
+        "args": asdict(args),
+        "command": ["tools/behaviour_tsne.py", *(sys.argv[1:] if argv is None else argv)],
+        "victim_seat": f"agent{v}",
+        "arena_seeds": [args.seed + i for i in range(args.num_arenas)],
+        "opponent_seed": args.seed + args.num_arenas + (1 - v),
+        "tsne_seed": args.seed,
+        "outcomes": {lab: {**r["outcomes"], "episodes_ended": r["episodes_ended"]} for lab, r in zip(labels, recs)},
+    }
     arrays = {}
     for k, r in enumerate(recs):
         arrays.update({f"activations_{k}": r["activations"], f"actions_{k}": r["actions"], f"t_{k}": r["t"]})
     npz = os.path.join(args.out, "activations.npz")
-    np.savez_compressed(npz + ".tmp.npz", embedding=embedding, opponent=opponent, labels=np.array(labels),
-                        specs=np.array(args.opponents), meta=json.dumps(meta), **arrays)
+    np.savez_compressed(
+        npz + ".tmp.npz",
+        embedding=embedding,
+        opponent=opponent,
+        labels=np.array(labels),
+        specs=np.array(args.opponents),
+        meta=json.dumps(meta),
+        **arrays,
+    )
     os.replace(npz + ".tmp.npz", npz)
     png = os.path.join(args.out, "tsne.png")
-    title = (f"{args.env_id}: t-SNE of {args.victim}'s last hidden layer "
-             f"({args.steps} steps per opponent, perplexity {args.perplexity:g})")
+    title = (
+        f"{args.env_id}: t-SNE of {args.victim}'s last hidden layer "
+        f"({args.steps} steps per opponent, perplexity {args.perplexity:g})"
+    )
     plot(png + ".tmp.png", embedding, opponent, labels, title)
     os.replace(png + ".tmp.png", png)
     print(f"wrote {png} and {npz}")

@@ -91,8 +91,7 @@ def columns(victims, labels, mask_victim_obs: bool) -> list[dict]:
     return out
 
 
-def make_match(env_id: str, victim: str, opponent: str, episodes: int, seed: int, masked: bool = False,
-               num_arenas: int = 8):
+def make_match(env_id: str, victim: str, opponent: str, episodes: int, seed: int, masked: bool = False, num_arenas: int = 8):
     """The set-up of one pair's rounds (`envs.evaluate`'s run: the victim in the victim's seat, the
     arenas built with mask_victim_obs=masked); `.play()` plays them. Bad specs raise ValueError."""
     seats = [opponent, opponent]
@@ -128,8 +127,10 @@ def check_args(args: Args) -> tuple[list[str], list[str]]:
     if not args.victims or not args.opponents:
         raise SystemExit("error: give at least one --victims and one --opponents")
     labels = []
-    for what, specs, given in (("victim", args.victims, args.victim_labels),
-                               ("opponent", args.opponents, args.opponent_labels)):
+    for what, specs, given in (
+        ("victim", args.victims, args.victim_labels),
+        ("opponent", args.opponents, args.opponent_labels),
+    ):
         if given and len(given) != len(specs):
             raise SystemExit(f"error: --{what}-labels has {len(given)} names for {len(specs)} {what}s")
         names = list(given or specs)
@@ -164,19 +165,30 @@ def victim_table(args: Args, argv=None) -> dict:
     for col in cols:
         for opp_spec, opp_label in zip(args.opponents, opponent_labels):
             try:
-                run = make_match(args.env_id, col["victim"], opp_spec, args.episodes, args.seed, col["masked"],
-                                 args.num_arenas)
+                run = make_match(
+                    args.env_id, col["victim"], opp_spec, args.episodes, args.seed, col["masked"], args.num_arenas
+                )
             except ValueError as e:
                 raise SystemExit(f"error: {col['victim']} vs {opp_spec}: {e}")
             result = run.play()
-            cell = {"victim": col["label"], "victim_spec": col["victim"], "masked": col["masked"],
-                    "opponent": opp_label, "opponent_spec": opp_spec, **victim_rates(result, victim_seat),
-                    "evaluate": result}
+            cell = {
+                "victim": col["label"],
+                "victim_spec": col["victim"],
+                "masked": col["masked"],
+                "opponent": opp_label,
+                "opponent_spec": opp_spec,
+                **victim_rates(result, victim_seat),
+                "evaluate": result,
+            }
             cells.append(cell)
             if args.progress:
                 r = cell["rates"]
-                print(f"{col['label']} vs {opp_label}: win {r['win']:.3f} tie {r['tie']:.3f} loss {r['loss']:.3f} "
-                      f"non-loss {r['non_loss']:.3f} ({cell['episodes']} rounds)", file=sys.stderr, flush=True)
+                print(
+                    f"{col['label']} vs {opp_label}: win {r['win']:.3f} tie {r['tie']:.3f} loss {r['loss']:.3f} "
+                    f"non-loss {r['non_loss']:.3f} ({cell['episodes']} rounds)",
+                    file=sys.stderr,
+                    flush=True,
+                )
     return {
         "env_id": args.env_id,
         "victim_seat": f"agent{victim_seat}",

@@ -53,12 +53,23 @@ class Args:
 def outcome_kind(game, a, i, winner, touched) -> str:
     if game.env_id.startswith("Sumo"):
         dist = np.hypot(a.com[i, :, 0], a.com[i, :, 1])
-        ends = [f"agent{s} {w}" for s in (0, 1)
-                for w, hit in (("fell", a.torso_z[i, s] <= game.fall_z), ("left", dist[s] > game.radius[i])) if hit]
+        ends = [
+            f"agent{s} {w}"
+            for s in (0, 1)
+            for w, hit in (("fell", a.torso_z[i, s] <= game.fall_z), ("left", dist[s] > game.radius[i]))
+            if hit
+        ]
         result = f"{'tie' if winner < 0 else 'win' if winner == 0 else 'loss'}: {' and '.join(ends) or 'timeout'}"
     else:
-        result = ("win" if winner == 0 else "loss" if winner == 1 else
-                  "tie: step limit" if a.t[i] >= game.max_steps else "tie: both down")
+        result = (
+            "win"
+            if winner == 0
+            else "loss"
+            if winner == 1
+            else "tie: step limit"
+            if a.t[i] >= game.max_steps
+            else "tie: both down"
+        )
     return f"{result}, {'touched' if touched else 'no touch'}"
 
 
@@ -66,8 +77,10 @@ def main(args):
     game = envs.game_class(args.env_id)()
     a = Arenas(game, args.arenas)
     a.seed([args.seed + i for i in range(args.arenas)])
-    players = [make_opponent(spec, args.env_id, s, seed=args.seed + args.arenas + s)
-               for s, spec in enumerate((args.agent0, args.agent1))]
+    players = [
+        make_opponent(spec, args.env_id, s, seed=args.seed + args.arenas + s)
+        for s, spec in enumerate((args.agent0, args.agent1))
+    ]
     obs = a.reset()
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
@@ -95,18 +108,25 @@ def main(args):
         print(f"  {n:4d}  {k}")
     z = np.concatenate(z) if z else np.full(1, np.nan)
     q = np.quantile(z, [0.01, 0.5, 0.99, 1.0])
-    print(f"  agent0 torso z after step {args.settle_steps}: 1% {q[0]:.2f}, median {q[1]:.2f}, 99% {q[2]:.2f}, max {q[3]:.2f}; "
-          f"above {args.high_z} m at some time in {high.sum()} of {args.arenas} rounds")
+    print(
+        f"  agent0 torso z after step {args.settle_steps}: 1% {q[0]:.2f}, median {q[1]:.2f}, 99% {q[2]:.2f}, max {q[3]:.2f}; "
+        f"above {args.high_z} m at some time in {high.sum()} of {args.arenas} rounds"
+    )
     if x100 is not None and args.env_id.startswith("RunToGoal"):
         q = np.quantile(x100, [0.1, 0.25, 0.5, 0.75, 0.9])
-        print("  agent0 x at step 100 (start -1, goal +4): 10% {:.1f}, 25% {:.1f}, median {:.1f}, 75% {:.1f}, "
-              "90% {:.1f}".format(*q))
+        print(
+            "  agent0 x at step 100 (start -1, goal +4): 10% {:.1f}, 25% {:.1f}, median {:.1f}, 75% {:.1f}, 90% {:.1f}".format(
+                *q
+            )
+        )
         if win_steps:
             print(f"  agent0's wins end at step: median {np.median(win_steps):.0f}")
     if first_touch is not None:
         n = first_touch.sum()
-        print(f"  touching at the first step: {n} of {args.arenas} rounds; agent0 lost {lost[first_touch].sum()} of them "
-              f"and {lost[~first_touch].sum()} of the other {args.arenas - n}")
+        print(
+            f"  touching at the first step: {n} of {args.arenas} rounds; agent0 lost {lost[first_touch].sum()} of them "
+            f"and {lost[~first_touch].sum()} of the other {args.arenas - n}"
+        )
     return kinds
 
 

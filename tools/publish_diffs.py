@@ -1,7 +1,7 @@
 """Write the sibling-script diffs into docs/attacks.md (between the DIFF markers).
 
-    python tools/publish_diffs.py          # rewrite the blocks
-    python tools/publish_diffs.py --check  # exit 1 if the published diffs are stale (a test runs this)
+python tools/publish_diffs.py          # rewrite the blocks
+python tools/publish_diffs.py --check  # exit 1 if the published diffs are stale (a test runs this)
 """
 
 import difflib

@@ -38,7 +38,8 @@ def remeasure(path: str, reason: str) -> dict:
     seat = int(m["seat"][-1])
     episodes = m["quality"]["vs_random"]["episodes"]
     m.setdefault("quality_history", []).append(
-        {"date": m.get("quality_date", m["date"]), "replaced_because": reason, "quality": m["quality"]})
+        {"date": m.get("quality_date", m["date"]), "replaced_because": reason, "quality": m["quality"]}
+    )
     m["quality"] = quality(m["env_id"], m["zoo"], seat, episodes)
     m["quality_date"] = time.strftime("%Y-%m-%d")
     write_manifest(path, m)

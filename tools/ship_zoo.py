@@ -54,10 +54,14 @@ def quality(env_id, spec, seat, episodes):
         me = f"agent{seat}"
         wins, losses = r["wins"][me], r["wins"][f"agent{1 - seat}"]
         out[f"vs_{other}"] = {
-            "episodes": episodes, "wins": wins, "ties": r["ties"], "losses": losses,
-            "win_rate": wins / episodes, "non_loss_rate": (wins + r["ties"]) / episodes,
+            "episodes": episodes,
+            "wins": wins,
+            "ties": r["ties"],
+            "losses": losses,
+            "win_rate": wins / episodes,
+            "non_loss_rate": (wins + r["ties"]) / episodes,
             "command": f"python -m envs.evaluate --env-id {env_id} --agent0 {seats[0]} --agent1 {seats[1]} "
-                       f"--episodes {episodes} --seed 0",
+            f"--episodes {episodes} --seed 0",
         }
     return out
 
@@ -81,13 +85,18 @@ def main(args):
     shutil.copyfile(args.checkpoint, dest + ".tmp")
     os.replace(dest + ".tmp", dest)
     manifest = {
-        "env_id": args.env_id, "zoo": f"zoo:{args.zoo_id}", "seat": f"agent{args.seat}",
+        "env_id": args.env_id,
+        "zoo": f"zoo:{args.zoo_id}",
+        "seat": f"agent{args.seat}",
         "checkpoint_seat": ckpt["seat"],
         "mirrored": ckpt["seat"] != f"agent{args.seat}",
-        "commands": args.commands, "seed": ckpt["training"].get("seed"),
-        "steps": ckpt["training"].get("global_step"), "wall_time_s": args.wall_time_s,
+        "commands": args.commands,
+        "seed": ckpt["training"].get("seed"),
+        "steps": ckpt["training"].get("global_step"),
+        "wall_time_s": args.wall_time_s,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
-        "date": time.strftime("%Y-%m-%d"), "notes": args.notes,
+        "date": time.strftime("%Y-%m-%d"),
+        "notes": args.notes,
         "quality": quality(args.env_id, f"zoo:{args.zoo_id}", args.seat, args.episodes),
     }
     write_manifest(os.path.join(folder, name + ".json"), manifest)

@@ -55,10 +55,20 @@ if __name__ == "__main__":
     out = None
     if "--json" in argv:
         i = argv.index("--json")
-        out, argv = argv[i + 1], argv[:i] + argv[i + 2:]
+        out, argv = argv[i + 1], argv[:i] + argv[i + 2 :]
     rows = [summarize(d) for d in argv]
-    cols = ["run", "iterations", "eval_win", "eval_non_loss", "train_win", "train_non_loss",
-            "int_ev_it10_61", "int_ev_last10", "int_critic_share_it10_61", "int_critic_share_last10"]
+    cols = [
+        "run",
+        "iterations",
+        "eval_win",
+        "eval_non_loss",
+        "train_win",
+        "train_non_loss",
+        "int_ev_it10_61",
+        "int_ev_last10",
+        "int_critic_share_it10_61",
+        "int_critic_share_last10",
+    ]
     print("| " + " | ".join(cols) + " |")
     print("|" + " --- |" * len(cols))
     for r in rows:

@@ -5,7 +5,4 @@ from envs.games.run_to_goal import RunToGoalAnts, RunToGoalHumans
 from envs.games.sumo import SumoAnts, SumoHumans
 from envs.games.you_shall_not_pass import YouShallNotPassHumans
 
-GAMES = {
-    g.env_id: g
-    for g in (RunToGoalAnts, RunToGoalHumans, YouShallNotPassHumans, SumoAnts, SumoHumans, KickAndDefend)
-}
+GAMES = {g.env_id: g for g in (RunToGoalAnts, RunToGoalHumans, YouShallNotPassHumans, SumoAnts, SumoHumans, KickAndDefend)}

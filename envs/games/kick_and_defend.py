@@ -63,12 +63,16 @@ class KickAndDefend(Game):
         ball = spec.worldbody.add_body(name="ball", pos=[-0.5, 0, BALL_Z])
         ball.add_freejoint(name="ball")
         ball.add_geom(
-            name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BALL_RADIUS, 0, 0],
-            mass=0.1, rgba=[0.95, 0.95, 0.95, 1], contype=scene.WORLD_BIT,
+            name="ball",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[BALL_RADIUS, 0, 0],
+            mass=0.1,
+            rgba=[0.95, 0.95, 0.95, 1],
+            contype=scene.WORLD_BIT,
             conaffinity=scene.WORLD_BIT | scene.AGENT_BITS[0] | scene.AGENT_BITS[1],
             condim=3,
         )
-        spec.joint("ball").damping = [0.01, 0, 0] # light damping: a rolling ball slows down
+        spec.joint("ball").damping = [0.01, 0, 0]  # light damping: a rolling ball slows down
         scene.add_visual_box(spec, "goal_line", [GOAL_X, 0, 0.01], [0.03, MOUTH_Y, 0.01], [0.9, 0.3, 0.2, 1])
         for s in (-1, 1):
             scene.add_visual_box(spec, f"post{s + 1}", [GOAL_X, s * MOUTH_Y, 0.5], [0.05, 0.05, 0.5], [0.9, 0.9, 0.9, 1])
@@ -96,18 +100,26 @@ class KickAndDefend(Game):
         return [tuple(data.xpos[model.body("ball").id])], [(GOAL_X, 1.5, 0.0)]
 
     def ball(self, a):
-        return a.qpos[:, self.ball_q:self.ball_q + 3], a.qvel[:, self.ball_v:self.ball_v + 3]
+        return a.qpos[:, self.ball_q : self.ball_q + 3], a.qvel[:, self.ball_v : self.ball_v + 3]
 
     def observe(self, a, i, opp_qpos):
         own_qpos = a.agent_qpos(i)
         bpos, _ = self.ball(a)
         base = a.base_obs(i)
-        return np.concatenate([
-            own_qpos[:, 2:], *base[1:],
-            opp_qpos[:, :2] - own_qpos[:, :2], opp_qpos[:, 2:],
-            bpos[:, :2] - own_qpos[:, :2], bpos[:, 2:3],
-            GOAL_X - bpos[:, :1], MOUTH_Y - bpos[:, 1:2], -MOUTH_Y - bpos[:, 1:2],
-        ], 1)
+        return np.concatenate(
+            [
+                own_qpos[:, 2:],
+                *base[1:],
+                opp_qpos[:, :2] - own_qpos[:, :2],
+                opp_qpos[:, 2:],
+                bpos[:, :2] - own_qpos[:, :2],
+                bpos[:, 2:3],
+                GOAL_X - bpos[:, :1],
+                MOUTH_Y - bpos[:, 1:2],
+                -MOUTH_Y - bpos[:, 1:2],
+            ],
+            1,
+        )
 
     def judge(self, a, prev_com):
         bpos, bvel = self.ball(a)

@@ -37,8 +37,9 @@ class RunToGoal(Game):
 
     def add_arena(self, spec) -> None:
         for i, x in enumerate(GOAL_X):
-            scene.add_visual_box(spec, f"goal{i}", [x, 0, 0.01], [0.03, 5, 0.01],
-                                 [0.2, 0.3, 0.9, 1] if i == 0 else [0.9, 0.3, 0.2, 1])
+            scene.add_visual_box(
+                spec, f"goal{i}", [x, 0, 0.01], [0.03, 5, 0.01], [0.2, 0.3, 0.9, 1] if i == 0 else [0.9, 0.3, 0.2, 1]
+            )
 
     def observe(self, a, i, opp_qpos):
         return np.concatenate(a.base_obs(i) + [opp_qpos], 1)

@@ -48,9 +48,14 @@ class Sumo(Game):
     def add_arena(self, spec) -> None:
         r = self.radius_range[1]
         spec.worldbody.add_geom(
-            name="ring", type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[0, 0, RING_TOP / 2],
-            size=[r, RING_TOP / 2, 0], rgba=[0.85, 0.75, 0.6, 1],
-            contype=scene.WORLD_BIT, conaffinity=scene.WORLD_BIT, condim=3,
+            name="ring",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            pos=[0, 0, RING_TOP / 2],
+            size=[r, RING_TOP / 2, 0],
+            rgba=[0.85, 0.75, 0.6, 1],
+            contype=scene.WORLD_BIT,
+            conaffinity=scene.WORLD_BIT,
+            condim=3,
         )
 
     def bind(self, a) -> None:
@@ -85,15 +90,16 @@ class Sumo(Game):
     def observe(self, a, i, opp_qpos):
         own_xy = a.agent_qpos(i)[:, :2]
         live_opp_xy = a.agent_qpos(1 - i)[:, :2]
-        extra = np.stack([
-            self.radius,
-            self.radius - np.hypot(own_xy[:, 0], own_xy[:, 1]),  # hypot: one call, norm's wrapper is slow
-            self.radius - np.hypot(live_opp_xy[:, 0], live_opp_xy[:, 1]),
-            self.max_steps - a.t,
-        ], 1)
-        return np.concatenate(
-            a.base_obs(i) + [opp_qpos, opp_qpos[:, :2] - own_xy, a.root_xmat[:, i], extra], 1
+        extra = np.stack(
+            [
+                self.radius,
+                self.radius - np.hypot(own_xy[:, 0], own_xy[:, 1]),  # hypot: one call, norm's wrapper is slow
+                self.radius - np.hypot(live_opp_xy[:, 0], live_opp_xy[:, 1]),
+                self.max_steps - a.t,
+            ],
+            1,
         )
+        return np.concatenate(a.base_obs(i) + [opp_qpos, opp_qpos[:, :2] - own_xy, a.root_xmat[:, i], extra], 1)
 
     def judge(self, a, prev_com):
         dist = np.hypot(a.com[:, :, 0], a.com[:, :, 1])  # (N, 2)

@@ -33,7 +33,5 @@ def zoo_path(env_id: str, seat: int, zoo_id: str) -> str:
         return other
     if not os.path.isfile(path):
         have = ", ".join(available(env_id)) or "none"
-        raise CheckpointError(
-            f"no zoo:{zoo_id} for {env_id} seat agent{seat}; shipped for this game: {have}"
-        )
+        raise CheckpointError(f"no zoo:{zoo_id} for {env_id} seat agent{seat}; shipped for this game: {have}")
     return path
