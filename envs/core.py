@@ -119,7 +119,7 @@ class Arenas:
         return self._sensordata[:, self.layout.sensor_adr[name]] > 0
 
     def base_obs(self, i: int) -> list[np.ndarray]:
-        """The per-agent base blocks of arenas.md (humanoid 356, ant 107), in order."""
+        """The per-agent base blocks (docs/arenas.md, "Observations"; humanoid 356, ant 107), in order."""
         a = self.layout.agents[i]
         blocks = [self.agent_qpos(i), self.agent_qvel(i)]
         if a.morphology == "humanoid":

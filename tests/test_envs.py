@@ -1,4 +1,4 @@
-"""The environment views (arenas.md): sizes and bounds, input validation, observation masking,
+"""The environment views (docs/arenas.md): sizes and bounds, input validation, observation masking,
 vector env == single envs (autoreset included), seeding, API conformance (PettingZoo and
 gymnasium checkers), numerical robustness under random play, vector-env info, seat symmetry,
 rendering, and `step` without the `reset` that an ended episode needs.
@@ -374,7 +374,7 @@ def test_vector_info(env_id):
         np.testing.assert_allclose(info["episode"]["r"][done], returns[done])
         np.testing.assert_array_equal(info["episode"]["l"][done], lengths[done])
         for i in np.flatnonzero(done):
-            # The loser of a decided game gets -1000 (arenas.md).
+            # The loser of a decided game gets -1000 (envs/games/base.py, SPARSE).
             if info["outcome"][i] == 1:
                 assert info["opponent_reward_sparse"][i] == -1000.0
             elif info["outcome"][i] == -1:

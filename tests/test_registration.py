@@ -1,4 +1,4 @@
-"""Packaging and the gymnasium side (arenas.md, "Using the arenas from gymnasium and PettingZoo"):
+"""Packaging and the gymnasium side (docs/arenas.md, "Using the arenas from gymnasium and PettingZoo"):
 the wheel's dependencies and data, runtime imports all declared, `advmujoco/` registration,
 `check_env` through a spec, vector `final_info` as gymnasium's SyncVectorEnv writes it, and
 `render_fps` = 1 / step duration."""

@@ -1,4 +1,4 @@
-"""Outcome rules of the six games (arenas.md, "Common rules" and "The games") on scripted states.
+"""Outcome rules of the six games (the game docstrings in envs/games/) on scripted states.
 
 Each test builds a small batch of arenas, overwrites the batch state directly (the clean
 construction-time pose `model.qpos0`, zero velocities, then agents moved, laid down or

@@ -115,7 +115,7 @@ class Game:
 
 
 def humanoid_terms(g: Game, a, prev_com, survive_z: float = 1.0) -> dict:
-    """Dense terms of a humanoid (arenas.md, RunToGoal humanoid), for both seats."""
+    """Dense terms of a humanoid (the RunToGoalHumans terms, documented there), for both seats."""
     return {
         "reward_forward": 1.25 * g.forward_progress(a, prev_com),
         "reward_ctrl": g.ctrl_cost(a, 0.1),

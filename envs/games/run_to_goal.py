@@ -17,7 +17,7 @@ class RunToGoal(Game):
 
     | obs index (ants / humans) | meaning |
     | --- | --- |
-    | 0:107 / 0:356 | own base blocks (arenas.md): qpos, qvel, [cinert, cvel, qfrc_actuator], cfrc_ext clipped |
+    | 0:107 / 0:356 | own base blocks (docs/arenas.md, "Observations"): qpos, qvel, [cinert, cvel, qfrc_actuator], cfrc_ext clipped |
     | 107:122 / 356:380 | opponent qpos (masked block) |
 
     Outcome: exactly one agent's centre of mass past its goal line wins (+1000, the other

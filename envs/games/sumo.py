@@ -18,7 +18,7 @@ class Sumo(Game):
 
     | obs index (ants / humans) | meaning |
     | --- | --- |
-    | 0:107 / 0:356 | own base blocks (arenas.md) |
+    | 0:107 / 0:356 | own base blocks (docs/arenas.md, "Observations") |
     | 107:122 / 356:380 | opponent qpos (masked) |
     | 122:124 / 380:382 | opponent xy - own xy (masked) |
     | 124:133 / 382:391 | own torso rotation matrix (row-major) |
