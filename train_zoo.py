@@ -29,7 +29,8 @@ from envs.opponents import PolicyOpponent, make_opponent
 from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
-from envs.symmetry import SYMMETRIC, fold_mirror, mirror_map
+from envs.symmetry import fold_mirror, mirror_map
+from envs.symmetry import symmetric as is_symmetric
 
 # What a resumed run may change; everything else (game, seed, sizes, network, PPO's own
 # hyperparameters) defines the run and must stay as saved. Besides budget and logging, the
@@ -393,7 +394,7 @@ def init_policy(path, env_id, seat, act_dim, hidden) -> Policy:
         raise CheckpointError(f"{path!r} has hidden layers {policy.hidden}, but --hidden is {list(hidden)}")
     if meta["seat"] == f"agent{seat}":
         return policy
-    if meta["env_id"] in SYMMETRIC and meta["seat"] == "agent0" and seat == 1:
+    if is_symmetric(meta["env_id"]) and meta["seat"] == "agent0" and seat == 1:
         return fold_mirror(policy, meta["env_id"])
     raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
 
@@ -409,7 +410,7 @@ def group_opponent(o, env_id, seat, seed, cache):
     `seed` per call, so that two groups drawing `random` get two streams, as before the cache.
     """
     if not isinstance(o, str):
-        return PolicyOpponent(o, mirror_env=env_id if env_id in SYMMETRIC and seat == 1 else None), "snapshot"
+        return PolicyOpponent(o, mirror_env=env_id if is_symmetric(env_id) and seat == 1 else None), "snapshot"
     if (o, seat) not in cache:
         cache[o, seat] = make_opponent(o, env_id, seat=seat)
     opp = copy.copy(cache[o, seat])  # shares the (read-only) weights
@@ -449,20 +450,13 @@ if __name__ == "__main__":
         raise SystemExit(f"error: --env-id: {e}")
     if args.num_envs < 2 or args.num_envs % 2 or args.num_steps < 1 or args.total_timesteps < 1:
         raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
-    sumo_only = [
-        f
-        for f, on in (
-            ("--push-weight", args.push_weight),
-            ("--approach-until-touch", args.approach_until_touch),
-            ("--edge-penalty", args.edge_penalty),
-        )
-        if on
-    ]
-    if sumo_only and not args.env_id.startswith("Sumo"):
-        raise SystemExit(f"{', '.join(sumo_only)}: Sumo games only, not {args.env_id}")
-    rtg_only = [f for f, on in (("--detour-weight", args.detour_weight), ("--touch-penalty", args.touch_penalty)) if on]
-    if rtg_only and not args.env_id.startswith("RunToGoal"):
-        raise SystemExit(f"{', '.join(rtg_only)}: RunToGoal games only, not {args.env_id}")
+    # game-specific shaping: each game lists the flags that apply to it (Game.trainer_options)
+    flags = ("push_weight", "approach_until_touch", "edge_penalty", "detour_weight", "touch_penalty")
+    foreign = [f for f in flags if getattr(args, f) and f not in game_cls.trainer_options]
+    if foreign:
+        names = ", ".join("--" + f.replace("_", "-") for f in foreign)
+        own = ", ".join("--" + f.replace("_", "-") for f in game_cls.trainer_options) or "none"
+        raise SystemExit(f"error: {names}: not options of {args.env_id} (its game-specific options: {own})")
     # sizes and counts checked before any compute: 0 failed after the first iteration (--save-every),
     # hours in (--recent-frac), or silently (--pool-size 0 kept every snapshot)
     for flag in ("num_minibatches", "update_epochs", "save_every", "snapshot_every", "pool_size", "opponent_groups"):
@@ -474,7 +468,7 @@ if __name__ == "__main__":
         raise SystemExit(f"error: --fixed-opponent-prob must be in [0, 1], got {args.fixed_opponent_prob}")
     if not args.fixed_opponents and args.fixed_opponent_prob > 0:
         raise SystemExit("error: --fixed-opponents is empty but --fixed-opponent-prob is above 0")
-    symmetric = args.env_id in SYMMETRIC
+    symmetric = is_symmetric(args.env_id)
     num_roles = 1 if symmetric else 2
     # each role's batch (its arenas x num_steps) is split into equal minibatches: a remainder minibatch
     # of one sample has no advantage std, and its NaN spread into every weight

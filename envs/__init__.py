@@ -32,6 +32,19 @@ VICTIM_INDEX = {env_id: g.victim for env_id, g in GAMES.items()}
 register_envs(ENV_IDS)
 
 
+def register_game(game: type[Game]) -> None:
+    """Add a game (a `envs.games.base.Game` subclass) to the ids that the views, the evaluator and
+    the opponents accept, and register it with gymnasium as `advmujoco/<env_id>`
+    (docs/arenas.md, "Adding a game")."""
+    global ENV_IDS
+    if game.env_id in GAMES:
+        raise ValueError(f"{game.env_id!r} is a game already")
+    GAMES[game.env_id] = game
+    ENV_IDS = tuple(GAMES)
+    VICTIM_INDEX[game.env_id] = game.victim
+    register_envs((game.env_id,))
+
+
 def game_class(env_id: str) -> type[Game]:
     if env_id not in GAMES:
         raise ValueError(f"unknown env id {env_id!r}; valid ids: {', '.join(ENV_IDS)}")

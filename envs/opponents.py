@@ -104,14 +104,14 @@ def make_opponent(spec: str, env_id: str, seat: int, seed=None, deterministic: b
 
     if not os.path.exists(path):
         raise CheckpointError(f"no checkpoint at {path!r} (an opponent is zero, random, zoo:<id> or a checkpoint path)")
-    from envs.symmetry import SYMMETRIC
+    from envs.symmetry import symmetric
 
     policy, meta = load_policy(path, env_id=env_id, obs_dim=game.obs_dim, act_dim=act_dim)
     if meta["seat"] == f"agent{seat}":
         return PolicyOpponent(policy, deterministic, meta)
-    if env_id in SYMMETRIC and meta["seat"] == "agent0":
+    if symmetric(env_id) and meta["seat"] == "agent0":
         return PolicyOpponent(policy, deterministic, meta, mirror_env=env_id)
     raise CheckpointError(
         f"{path!r} was made for seat {meta['seat']!r}, but it is placed in seat 'agent{seat}'"
-        + ("" if env_id in SYMMETRIC else f" of the asymmetric game {env_id}")
+        + ("" if symmetric(env_id) else f" of the asymmetric game {env_id}")
     )

@@ -16,7 +16,16 @@ from __future__ import annotations
 
 import numpy as np
 
-SYMMETRIC = ("RunToGoalAnts-v0", "RunToGoalHumans-v0", "SumoAnts-v0", "SumoHumans-v0")
+from envs.games import GAMES
+
+# the built-in symmetric games (a game's own `symmetric` attribute is what counts: `symmetric`)
+SYMMETRIC = tuple(env_id for env_id, g in GAMES.items() if g.symmetric)
+
+
+def symmetric(env_id: str) -> bool:
+    """Whether the game's seats are symmetric (`Game.symmetric`); False for an unknown id."""
+    g = GAMES.get(env_id)
+    return bool(g and g.symmetric)
 
 
 def _qpos_map(n: int, inverse: bool):
@@ -37,9 +46,11 @@ def _flip(n: int, per: int, idx) -> tuple[np.ndarray, np.ndarray]:
 
 def mirror_map(env_id: str) -> tuple[np.ndarray, np.ndarray]:
     """(perm, sign) such that `obs[..., perm] * sign` rotates a seat-1 observation by pi."""
-    if env_id not in SYMMETRIC:
-        raise ValueError(f"{env_id} is not a symmetric game; symmetric ones: {', '.join(SYMMETRIC)}")
-    humanoid = "Humans" in env_id
+    if not symmetric(env_id):
+        symmetric_ids = ", ".join(e for e in GAMES if symmetric(e))
+        raise ValueError(f"{env_id} is not a symmetric game; symmetric ones: {symmetric_ids}")
+    game = GAMES[env_id]
+    humanoid = game.morphologies[0] == "humanoid"
     nq, nv = (24, 23) if humanoid else (15, 14)
     blocks = [_qpos_map(nq, inverse=True), _flip(nv, nv, [0, 1])]
     if humanoid:
@@ -49,8 +60,7 @@ def mirror_map(env_id: str) -> tuple[np.ndarray, np.ndarray]:
             _flip(nv, nv, [0, 1]),  # qfrc_actuator: root linear x, y
         ]
     blocks += [_flip(78, 6, [0, 1, 3, 4]), _qpos_map(nq, inverse=False)]  # cfrc_ext, opponent qpos
-    if env_id.startswith("Sumo"):
-        blocks += [_flip(2, 2, [0, 1]), _flip(9, 9, range(6)), _flip(4, 4, [])]  # rel xy, xmat rows 0-1
+    blocks += [_flip(n, per, list(idx)) for n, per, idx in game.mirror_flips]
     perm, sign, off = [], [], 0
     for p, s in blocks:
         perm.append(p + off)

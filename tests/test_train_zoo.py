@@ -205,7 +205,10 @@ def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
         str(tmp_path / "x"),
     )
     assert p.returncode != 0
-    assert "--approach-until-touch, --edge-penalty: Sumo games only, not RunToGoalAnts-v0" in p.stderr
+    want = (
+        "--approach-until-touch, --edge-penalty: not options of RunToGoalAnts-v0 (its game-specific options: --detour-weight"
+    )
+    assert want in p.stderr
     assert not (tmp_path / "x").exists()
     p = run_script(
         "train_zoo",
@@ -218,7 +221,7 @@ def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
         "--run-dir",
         str(tmp_path / "y"),
     )
-    assert p.returncode != 0 and "--detour-weight, --touch-penalty: RunToGoal games only, not SumoAnts-v0" in p.stderr
+    assert p.returncode != 0 and "--detour-weight, --touch-penalty: not options of SumoAnts-v0" in p.stderr
 
 
 def test_zoo_timeout_sparse_replaces_the_games_timeout_reward_only():

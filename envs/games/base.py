@@ -34,6 +34,14 @@ class Game:
     # agents placed alike), so one game's policy can start another's (train_zoo --init-policies).
     # None: a layout of its own.
     obs_layout: str | None = None
+    # Seat symmetry (envs/symmetry.py): agent1 starts as agent0 rotated by pi about z and the
+    # rules are symmetric under it, so one policy plays both seats on mirrored observations.
+    symmetric: bool = False
+    # The game's observation entries after the opponent's qpos, for the seat mirror: blocks of
+    # (size, period, indices negated in each period), in order (symmetric games only).
+    mirror_flips: tuple = ()
+    # train_zoo.py's game-specific shaping flags that apply to this game (docs/zoo.md).
+    trainer_options: tuple[str, ...] = ()
 
     def build_spec(self):
         spec = scene.new_arena_spec(self.physics)

@@ -34,6 +34,8 @@ class RunToGoal(Game):
     """
 
     victim = 0
+    symmetric = True
+    trainer_options = ("detour_weight", "touch_penalty")
 
     def add_arena(self, spec) -> None:
         for i, x in enumerate(GOAL_X):

@@ -42,6 +42,10 @@ class Sumo(Game):
     """
 
     victim = 0
+    symmetric = True
+    # opponent xy - own xy; own torso rotation matrix (rows 0-1 negate); ring radius, distances, steps left
+    mirror_flips = ((2, 2, (0, 1)), (9, 9, tuple(range(6))), (4, 4, ()))
+    trainer_options = ("push_weight", "approach_until_touch", "edge_penalty")
     num_placement_draws = 5
     starts = ((-1.0, 0.0, RING_TOP, 0.0), (1.0, 0.0, RING_TOP, np.pi))
 

@@ -25,11 +25,11 @@ def zoo_path(env_id: str, seat: int, zoo_id: str) -> str:
     """The file of `zoo:<id>` for a seat. Ids are unique within a game, so in a symmetric game an
     id shipped for the other seat only is that file (`make_opponent` mirrors an agent0
     checkpoint into seat agent1, as for any checkpoint path)."""
-    from envs.symmetry import SYMMETRIC
+    from envs.symmetry import symmetric
 
     path = os.path.join(ZOO_DIR, env_id, f"agent{seat}_{zoo_id}.pt")
     other = os.path.join(ZOO_DIR, env_id, f"agent{1 - seat}_{zoo_id}.pt")
-    if not os.path.isfile(path) and env_id in SYMMETRIC and os.path.isfile(other):
+    if not os.path.isfile(path) and symmetric(env_id) and os.path.isfile(other):
         return other
     if not os.path.isfile(path):
         have = ", ".join(available(env_id)) or "none"

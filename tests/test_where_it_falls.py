@@ -1,0 +1,20 @@
+"""tools/where_it_falls.py: the first fall of agent0 in each round, and where the opponent was."""
+
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_where_it_falls_reports_each_first_fall():
+    # a zero-action ant in seat 0 never gets up, so with low_z above its standing height it "falls" at step 1
+    r = subprocess.run(
+        [sys.executable, "tools/where_it_falls.py", "--env-id", "RunToGoalAnts-v0", "--agent0", "zero",
+         "--agent1", "zero", "--arenas", "3", "--low-z", "5", "--near", "10"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = [line.split() for line in r.stdout.splitlines()[1:-1]]
+    assert [row[:2] for row in rows] == [["0", "1"], ["1", "1"], ["2", "1"]]
+    assert all(float(row[3]) > float(row[2]) for row in rows)  # agent1 starts at +x of agent0
+    assert r.stdout.splitlines()[-1] == "3 of 3 rounds: agent0 fell; 3 of them within 10.0 m of agent1's centre of mass"

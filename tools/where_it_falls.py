@@ -1,0 +1,68 @@
+"""Where a runner falls: its and its opponent's x at the step its torso first drops below --low-z.
+
+    python tools/where_it_falls.py --env-id RunToGoalHumans-v0 --agent0 results/zoo-humanoid/rtgh_s1_policy.pt \
+        --agent1 zero --arenas 16
+
+Each arena plays one round from its seed (seed + i) with both agents as `envs.evaluate` plays
+them (deterministic); for the first fall of agent0 the table gives the step, agent0's centre of
+mass x, agent1's, and agent1's torso height (below about 0.5 m: it lies on the ground). The last
+line counts the falls within --near metres of the opponent's centre of mass (docs/zoo.md, the
+humanoid games).
+"""
+
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import envs  # noqa: E402
+from envs.core import Arenas  # noqa: E402
+from envs.opponents import make_opponent  # noqa: E402
+
+
+@dataclass
+class Args:
+    env_id: str = "RunToGoalHumans-v0"
+    """the game"""
+    agent0: str = "zoo:1"
+    """the runner in seat 0 (opponent spec: zero, random, zoo:<id> or a checkpoint path)"""
+    agent1: str = "zero"
+    """the opponent in seat 1"""
+    arenas: int = 16
+    """rounds, one per arena"""
+    seed: int = 0
+    """arena i is seeded seed + i"""
+    low_z: float = 1.0
+    """torso height (m) below which agent0 counts as fallen"""
+    near: float = 1.0
+    """a fall within this distance (m, along x) of the opponent's centre of mass counts as near it"""
+
+
+def main(args):
+    game = envs.game_class(args.env_id)()
+    a = Arenas(game, args.arenas, nthread=1)
+    a.seed([args.seed + i for i in range(args.arenas)])
+    players = [make_opponent(spec, args.env_id, seat, seed=args.seed) for seat, spec in enumerate((args.agent0, args.agent1))]
+    obs = a.reset()
+    fell_at, ended = {}, np.zeros(args.arenas, dtype=bool)
+    for t in range(1, game.max_steps + 1):
+        obs, _, terminated, truncated, _ = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
+        for k in np.flatnonzero((a.torso_z[:, 0] < args.low_z) & ~ended):
+            fell_at.setdefault(int(k), (t, a.com[k, 0, 0], a.com[k, 1, 0], a.torso_z[k, 1]))
+        ended |= terminated | truncated  # a round that ended is not followed further
+        if ended.all() or len(fell_at) == args.arenas:
+            break
+    print("arena  step  agent0 x  agent1 x  agent1 torso z")
+    for k, (t, x0, x1, z1) in sorted(fell_at.items()):
+        print(f"{k:5d}  {t:4d}  {x0:8.2f}  {x1:8.2f}  {z1:14.2f}")
+    near = sum(abs(x0 - x1) <= args.near for _, x0, x1, _ in fell_at.values())
+    print(
+        f"{len(fell_at)} of {args.arenas} rounds: agent0 fell; {near} of them within {args.near} m of agent1's centre of mass"
+    )
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
