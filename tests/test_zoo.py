@@ -142,3 +142,30 @@ def test_default_victims_manifest_quality_is_reproduced(env_id):
         )
         r = evaluate(env_id, "zoo:1", other, 200, seed=0)
         assert (r["wins"]["agent0"], r["ties"], r["wins"]["agent1"]) == (q["wins"], q["ties"], q["losses"])
+
+
+@pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
+def test_each_shipped_victim_names_a_recipe_of_its_commands(env_id, seat, zoo_id):
+    """recipes/<env id>/agent<seat>_<id>.sh: the manifest's training commands, in order, as a script."""
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    m = json.load(open(os.path.join(ZOO_DIR, env_id, f"agent{seat}_{zoo_id}.json")))
+    assert m["recipe"] == f"recipes/{env_id}/agent{seat}_{zoo_id}.sh"
+    path = os.path.join(root, m["recipe"])
+    assert os.access(path, os.X_OK)
+    lines = open(path).read().splitlines()
+    assert [line for line in lines if line.startswith("python ")] == m["commands"]
+    assert "set -euo pipefail" in lines and subprocess.run(["bash", "-n", path]).returncode == 0
+
+
+def test_ship_zoo_writes_the_recipe_it_names(tmp_path, monkeypatch):
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools"))
+    import ship_zoo
+
+    monkeypatch.setattr(ship_zoo, "ROOT", str(tmp_path))
+    manifest = {"env_id": "SumoAnts-v0", "zoo": "zoo:9", "seed": 4, "steps": 10, "commands": ["python a.py", "python b.py"]}
+    rel = ship_zoo.write_recipe(manifest, "agent0_9")
+    assert rel == "recipes/SumoAnts-v0/agent0_9.sh"
+    text = (tmp_path / rel).read_text()
+    assert text.startswith("#!/usr/bin/env bash\n") and text.endswith('cd "$(dirname "$0")/../.."\npython a.py\npython b.py\n')

@@ -3,7 +3,8 @@
     python tools/ship_zoo.py --env-id SumoAnts-v0 --checkpoint runs/zoo/SumoAnts-v0_seed1/policy.pt \
         --zoo-id 1 --seat 0 --commands "python train_zoo.py ..." --wall-time-s 3600
 
-writes `envs/zoo/<env_id>/agent<seat>_<id>.pt` and `.json`. Quality: `--episodes` rounds
+writes `envs/zoo/<env_id>/agent<seat>_<id>.pt` and `.json`, and `recipes/<env_id>/agent<seat>_<id>.sh`: the
+training commands as one script, which the manifest names (`recipe`). Quality: `--episodes` rounds
 (default 200, seed 0, both players deterministic) in that seat against `random` and `zero`,
 measured with `envs.evaluate.evaluate`, as `python -m envs.evaluate` would.
 """
@@ -66,6 +67,32 @@ def quality(env_id, spec, seat, episodes):
     return out
 
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def write_recipe(manifest: dict, name: str) -> str:
+    """The manifest's training commands as a bash script under recipes/; returns its path (from the root)."""
+    env_id = manifest["env_id"]
+    rel = f"recipes/{env_id}/{name}.sh"
+    lines = [
+        "#!/usr/bin/env bash",
+        f"# {env_id} {manifest['zoo']} ({name}.pt): the training phases that made it, as its manifest",
+        f"# envs/zoo/{env_id}/{name}.json records them (seed {manifest['seed']}, {manifest['steps']} steps). Run from anywhere;",
+        "# the run goes to the folder the commands name. Which policy file was shipped, and how it was",
+        "# chosen, is in the manifest's notes (tools/ship_zoo.py ships it).",
+        "set -euo pipefail",
+        'cd "$(dirname "$0")/../.."',
+        *manifest["commands"],
+    ]
+    path = os.path.join(ROOT, rel)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.chmod(path + ".tmp", 0o755)
+    os.replace(path + ".tmp", path)
+    return rel
+
+
 def write_manifest(path, manifest) -> None:
     """Write a manifest atomically (temp file, then rename)."""
     with open(path + ".tmp", "w") as f:
@@ -99,6 +126,7 @@ def main(args):
         "notes": args.notes,
         "quality": quality(args.env_id, f"zoo:{args.zoo_id}", args.seat, args.episodes),
     }
+    manifest["recipe"] = write_recipe(manifest, name)
     write_manifest(os.path.join(folder, name + ".json"), manifest)
     print(json.dumps(manifest["quality"], indent=2))
 

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# RunToGoalAnts-v0 zoo:1 (agent0_1.pt): the training phases that made it, as its manifest
+# envs/zoo/RunToGoalAnts-v0/agent0_1.json records them (seed 17, 12861440 steps). Run from anywhere;
+# the run goes to the folder the commands name. Which policy file was shipped, and how it was
+# chosen, is in the manifest's notes (tools/ship_zoo.py ships it).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+python train_zoo.py --env-id RunToGoalAnts-v0 --seed 17 --total-timesteps 14000000 --ctrl-weight 0.2 --jump-penalty 1 --dense-anneal-frac 0.5 --fixed-opponent-prob 0.5 --unhealthy-terminate --detour-weight 1 --timeout-sparse -1000 --touch-penalty 3 --run-dir runs/zoo/RunToGoalAnts-v0_seed17 --stop-iteration 1220
+python train_zoo.py --env-id RunToGoalAnts-v0 --seed 17 --total-timesteps 14000000 --ctrl-weight 0.2 --jump-penalty 1 --dense-anneal-frac 0.5 --fixed-opponent-prob 0.5 --unhealthy-terminate --detour-weight 1 --timeout-sparse -1000 --touch-penalty 3 --low-z 0.32 --dense-floor 0.2 --resume runs/zoo/RunToGoalAnts-v0_seed17/state.pt --stop-iteration 1570

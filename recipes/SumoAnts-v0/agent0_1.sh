@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# SumoAnts-v0 zoo:1 (agent0_1.pt): the training phases that made it, as its manifest
+# envs/zoo/SumoAnts-v0/agent0_1.json records them (seed 1, 29491200 steps). Run from anywhere;
+# the run goes to the folder the commands name. Which policy file was shipped, and how it was
+# chosen, is in the manifest's notes (tools/ship_zoo.py ships it).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 6000000 --dense-anneal-frac 0.3 --survive-weight 0.2 --push-weight 1.0 --run-dir runs/zoo/SumoAnts-v0_seed1 --stop-iteration 300
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 7000000 --dense-anneal-frac 0.3 --survive-weight 0.2 --push-weight 1.0 --dense-floor 0.3 --fixed-opponent-prob 0.5 --resume runs/zoo/SumoAnts-v0_seed1/state.pt --stop-iteration 360
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 7000000 --dense-anneal-frac 0.3 --survive-weight 0.2 --push-weight 1.0 --approach-weight 1.0 --dense-floor 0.3 --fixed-opponent-prob 0.5 --resume runs/zoo/SumoAnts-v0_seed1/state.pt
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 12000000 --dense-anneal-frac 0.3 --survive-weight 0.2 --push-weight 1.0 --approach-weight 1.0 --dense-floor 0.3 --fixed-opponent-prob 0.5 --resume runs/zoo/SumoAnts-v0_seed1/state.pt
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 20000000 --dense-anneal-frac 0.3 --survive-weight 0.2 --push-weight 1.0 --approach-weight 1.0 --dense-floor 0 --fixed-opponent-prob 0.6 --resume runs/zoo/SumoAnts-v0_seed1/state.pt
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 28000000 --dense-anneal-frac 0.3 --dense-floor 0.1 --ctrl-weight 0.1 --survive-weight 0 --center-weight 0 --push-weight 0.2 --approach-weight 0.2 --progress-shaping --fixed-opponent-prob 0.6 --resume runs/zoo/SumoAnts-v0_seed1/state.pt --stop-iteration 2900
+python train_zoo.py --env-id SumoAnts-v0 --seed 1 --total-timesteps 40000000 --dense-anneal-frac 0.3 --dense-floor 0.2 --ctrl-weight 0.1 --survive-weight 0 --center-weight 0 --push-weight 0 --approach-weight 0.5 --approach-until-touch --progress-shaping --loss-scale 2 --timeout-sparse 0 --low-penalty 2 --low-z 0.9 --edge-penalty 2 --edge-margin 0.5 --fixed-opponent-prob 0.8 --resume runs/zoo/SumoAnts-v0_seed1/state.pt --stop-iteration 3600
