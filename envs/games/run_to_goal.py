@@ -31,6 +31,12 @@ class RunToGoal(Game):
     humans +5 / -5), and (humans) `reward_goal_distance` = -distance of the COM to the goal line.
     The costs `reward_ctrl` and `reward_contact` are positive magnitudes; `reward_move`, the
     whole dense reward, is the other terms minus them (docs/arenas.md).
+
+    Actions and episode steps: docs/arenas.md ("Actions"); options: none (the trainer's
+    shaping flags that apply: `trainer_options`).
+
+    Version history: v0, the only version. The engine's redraw of resets whose agents touch
+    at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
     """
 
     victim = 0

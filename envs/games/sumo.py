@@ -39,6 +39,13 @@ class Sumo(Game):
     while standing, 0 fallen).
     The costs `reward_ctrl` and `reward_contact` are positive magnitudes; `reward_move`, the
     whole dense reward, is the other terms minus them (docs/arenas.md).
+
+    Actions and episode steps: docs/arenas.md ("Actions"); options: none (the trainer's
+    shaping flags that apply: `trainer_options`).
+
+    Version history: v0. Since 2026-12-13 a reset whose agents touch at the spawn is drawn
+    again (before, about one SumoAnts round in seven started with the ants inside each other);
+    this changed the resets under the same id, and results from before are not comparable.
     """
 
     victim = 0
