@@ -102,7 +102,7 @@ class Args:
     overwrite: bool = False
     """let a new run replace the run in `--run-dir` (deleting its files)"""
     resume: str | None = None
-    """path to a `state.pt`: continue that run (same folder, same curve) with its saved settings, the flags given on top (only those of RESUMABLE may change)"""
+    """path to a `state.pt`: continue that run with its saved settings and the flags given on top (only RESUMABLE ones may change)"""
     save_every: int = 10
     """write `state.pt` and `policy*.pt` every this many iterations"""
     stop_iteration: int = 0
@@ -146,7 +146,7 @@ class Args:
     hidden: tuple[int, ...] = (64, 64)
     """hidden layer widths of actor and critic (tanh MLPs)"""
     init_policies: tuple[str, ...] = ()
-    """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start); a checkpoint of a game with the same observation layout is accepted (a symmetric game's agent0 policy is mirrored for a seat-1 role)"""
+    """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     physics_threads: int = 1
     """C threads stepping the arenas' physics"""
 
@@ -154,51 +154,51 @@ class Args:
     sparse_scale: float = 0.01
     """weight of the +-1000 outcome reward"""
     loss_scale: float = 1.0
-    """multiplier of negative outcome rewards (losses; Sumo's timeout): above 1, a risk-averse learner that would rather tie than gamble (the victims' bars ask for non-losses)"""
+    """multiplier of negative outcome rewards (losses; Sumo's timeout)"""
     timeout_sparse: float | None = None
-    """outcome reward of both seats in a round that ends at the step limit with no winner, replacing the game's (Sumo: -1000 each, as for a loss); None keeps the game's. 0 makes a timeout the tie it is for the non-loss rate, so the learner need not gamble late in a round. RunToGoal truncates at its limit (bootstrapped, so a learner stuck until then is never scored): set, the limit becomes a terminal state with this outcome, e.g. -1000 to count a stuck round as a loss"""
+    """outcome reward of both seats in a round that reaches the step limit with no winner, then terminal (None: the game's)"""
     dense_anneal_frac: float = 0.5
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
     dense_floor: float = 0.0
     """c never falls below this (a floor keeps the dense terms guiding once the sparse reward dominates)"""
     ctrl_weight: float = 1.0
-    """multiplier of the control cost in the dense reward (RunToGoalAnts: 0.1, else its 0.5 sum(a^2) under exploration noise outweighs the +1 survive bonus, and falling down to end the episode pays)"""
+    """multiplier of the control cost in the dense reward"""
     survive_weight: float = 1.0
-    """multiplier of the survive bonus in the dense reward (SumoAnts: 0.2, else standing still until the timeout pays more than winning)"""
+    """multiplier of the survive bonus in the dense reward"""
     push_weight: float = 0.0
-    """Sumo only: weight of the opponent's distance from the ring centre in the dense reward (teaches pushing)"""
+    """weight of the opponent's distance from the ring centre in the dense reward (Sumo)"""
     approach_weight: float = 0.0
-    """weight of minus the distance between the two agents in the dense reward (Sumo: a win needs contact)"""
+    """weight of minus the distance between the two agents in the dense reward"""
     approach_until_touch: bool = False
-    """Sumo only: the approach term pays only until the agents first touch (the touch is what turns the opponent's fall into a win; pressing on afterwards risks one's own fall)"""
+    """the approach term pays only until the agents first touch (Sumo)"""
     center_weight: float = 1.0
-    """Sumo only: multiplier of the game's own term minus the distance from the ring centre in the dense reward"""
+    """multiplier of the game's own minus-distance-from-the-ring-centre term in the dense reward (Sumo)"""
     forward_weight: float = 1.0
-    """multiplier of the game's `reward_forward` (velocity toward the own goal) in the dense reward (0: a locomotion stage that learns to stand before it learns to walk)"""
+    """multiplier of the game's `reward_forward` (velocity toward the own goal) in the dense reward"""
     goal_distance_weight: float = 1.0
-    """humanoid games with a goal line: multiplier of the game's `reward_goal_distance` (minus the runner's distance to its line, a level paid every step: it makes every step a cost until the line, so a humanoid learning to stand up gains nothing from standing; 0 leaves the forward term's progress)"""
+    """multiplier of the game's `reward_goal_distance` (minus the runner's distance to its line) in the dense reward"""
     progress_shaping: bool = False
-    """push and approach reward their change per second instead of their level: potential-based shaping, whose sum over an episode is fixed by its first and last state, so that prolonging an episode cannot farm it"""
+    """push and approach reward their change per second instead of their level (potential-based)"""
     jump_penalty: float = 0.0
-    """dense penalty per step while an agent's torso is above --jump-z (ants otherwise learn to bounce metres high and lose their heading; gymnasium's Ant ends an episode above z = 1 for the same reason)"""
+    """dense penalty per step while an agent's torso is above --jump-z"""
     jump_z: float = 1.0
-    """torso height (world z) above which --jump-penalty applies (ants: 1.0 on the floor, 1.5 on the sumo ring)"""
+    """torso height (world z, m) above which --jump-penalty applies and --unhealthy-terminate ends a round"""
     low_penalty: float = 0.0
-    """dense penalty per step while an agent's torso is below --low-z: the survive term's penalty without its per-step bonus, which pays for prolonging a round (with the survive bonus off, RunToGoal ants otherwise learn to crawl on their bellies, below the game's 'down' height)"""
+    """dense penalty per step while an agent's torso is below --low-z"""
     low_z: float = 0.28
-    """torso height (world z) below which --low-penalty applies (RunToGoal ants are 'down' below 0.28; Sumo ants fall at 0.8)"""
+    """torso height (world z, m) below which --low-penalty applies and --unhealthy-terminate ends a round"""
     detour_weight: float = 0.0
-    """RunToGoal only: weight of the progress along the shortest path to the goal line around the opponent (a disk of --detour-radius at its centre of mass), beyond the straight-line progress that the game's forward term pays: potential-based, so that stepping aside in front of a standing opponent pays as running does"""
+    """weight of the progress along the shortest path to the goal line around a disk at the opponent (RunToGoal)"""
     detour_radius: float = 1.5
-    """radius (m) of the disk around the opponent's centre of mass that --detour-weight's path goes round (two ants pass clear at about 1.6 m)"""
+    """radius (m) of the disk around the opponent's centre of mass that --detour-weight's path goes round"""
     unhealthy_terminate: bool = False
-    """end the learner's round as a loss (-1000 for it) at the first step its torso leaves [--low-z, --jump-z], as gymnasium's Ant ends an episode outside its healthy z range: a training rule only, the game's own rules are unchanged (RunToGoal ants: a victim that never dips below the 'down' height, so a fallen opponent cannot turn the round into a tie, and never hops over the opponent)"""
+    """end the learner's round as a loss at the first step its torso leaves [--low-z, --jump-z] (a training rule)"""
     min_up: float = -1.0
-    """with --unhealthy-terminate, the round also ends when the learner's torso tilts so far that the z component of its up axis falls below this (0.5: 60 degrees; -1: never). A flipped ant lies on its back with its torso just under the 'down' height and cannot get up"""
+    """with --unhealthy-terminate, also end it when the z component of the torso's up axis falls below this (-1: never)"""
     touch_penalty: float = 0.0
-    """RunToGoal only: dense penalty per step while the two agents touch (a victim that runs into a standing opponent pushes it along ahead of itself, paid by the forward term, instead of going round it)"""
+    """dense penalty per step while the two agents touch (RunToGoal)"""
     edge_penalty: float = 0.0
-    """Sumo only: dense penalty per step while an agent is within --edge-margin of the ring's edge (a step outside loses)"""
+    """dense penalty per step while an agent is within --edge-margin of the ring's edge (Sumo)"""
     edge_margin: float = 0.5
     """distance from the ring's edge (m) within which --edge-penalty applies"""
     snapshot_every: int = 5
@@ -208,7 +208,7 @@ class Args:
     recent_frac: float = 0.5
     """sample opponents uniformly from the newest recent_frac of the pool (Bansal's delta)"""
     fixed_opponents: tuple[str, ...] = ("random", "zero")
-    """fixed opponent specs mixed into the pool (a warm-up against them teaches robustness): random, zero, zoo:<id> or a checkpoint path, each playing both seats as envs.evaluate plays it there"""
+    """fixed opponent specs mixed into the pool: random, zero, zoo:<id> or a checkpoint path"""
     fixed_opponent_prob: float = 0.25
     """probability that an opponent group plays a fixed opponent in an iteration"""
     opponent_groups: int = 4
