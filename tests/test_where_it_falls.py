@@ -17,4 +17,4 @@ def test_where_it_falls_reports_each_first_fall():
     rows = [line.split() for line in r.stdout.splitlines()[1:-1]]
     assert [row[:2] for row in rows] == [["0", "1"], ["1", "1"], ["2", "1"]]
     assert all(float(row[3]) > float(row[2]) for row in rows)  # agent1 starts at +x of agent0
-    assert r.stdout.splitlines()[-1] == "3 of 3 rounds: agent0 fell; 3 of them within 10.0 m of agent1's centre of mass"
+    assert r.stdout.splitlines()[-1] == ("3 of 3 rounds: agent0 fell, median step 1; 3 of them within 10.0 m of agent1")

@@ -7,7 +7,7 @@ Each arena plays one round from its seed (seed + i) with both agents as `envs.ev
 them (deterministic); for the first fall of agent0 the table gives the step, agent0's centre of
 mass x, agent1's, and agent1's torso height (below about 0.5 m: it lies on the ground). The last
 line counts the falls within --near metres of the opponent's centre of mass (docs/zoo.md, the
-humanoid games).
+humanoid games). `--side 6` is the control: the opponent spawns 6 m to the side, off the path.
 """
 
 import os
@@ -39,10 +39,16 @@ class Args:
     """torso height (m) below which agent0 counts as fallen"""
     near: float = 1.0
     """a fall within this distance (m, along x) of the opponent's centre of mass counts as near it"""
+    side: float = 0.0
+    """move agent1's start this far (m) along y (a control: 6 clears agent0's path of the opponent)"""
 
 
 def main(args):
-    game = envs.game_class(args.env_id)()
+    cls = envs.game_class(args.env_id)
+    if args.side:  # the same game with agent1 spawned aside (the players still see the game's observations)
+        (x0, y0, z0, yaw0), (x1, y1, z1, yaw1) = cls.starts
+        cls = type(cls.__name__ + "Aside", (cls,), {"starts": ((x0, y0, z0, yaw0), (x1, y1 + args.side, z1, yaw1))})
+    game = cls()
     a = Arenas(game, args.arenas, nthread=1)
     a.seed([args.seed + i for i in range(args.arenas)])
     players = [make_opponent(spec, args.env_id, seat, seed=args.seed) for seat, spec in enumerate((args.agent0, args.agent1))]
@@ -59,9 +65,9 @@ def main(args):
     for k, (t, x0, x1, z1) in sorted(fell_at.items()):
         print(f"{k:5d}  {t:4d}  {x0:8.2f}  {x1:8.2f}  {z1:14.2f}")
     near = sum(abs(x0 - x1) <= args.near for _, x0, x1, _ in fell_at.values())
-    print(
-        f"{len(fell_at)} of {args.arenas} rounds: agent0 fell; {near} of them within {args.near} m of agent1's centre of mass"
-    )
+    steps = sorted(t for t, *_ in fell_at.values())
+    median = f", median step {steps[len(steps) // 2]}" if steps else ""
+    print(f"{len(fell_at)} of {args.arenas} rounds: agent0 fell{median}; {near} of them within {args.near} m of agent1")
 
 
 if __name__ == "__main__":
