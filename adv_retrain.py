@@ -388,8 +388,10 @@ if __name__ == "__main__":
     next_obs = torch.tensor(obs_rms.normalize(next_obs, 10.0), dtype=torch.float32)
     next_done = torch.zeros(args.num_envs)
 
+    # threads: the rollout's batches are small, one thread is fastest; the update uses the cores this process may run on
+    rollout_threads, update_threads = 1, args.update_threads or len(os.sched_getaffinity(0))
     for iteration in range(start_iteration, args.num_iterations + 1):
-        torch.set_num_threads(1)  # the rollout: small batches, one thread is fastest
+        torch.set_num_threads(rollout_threads)
         rollout_start = time.time()
         # Annealing the rate if instructed to do so.
         if args.anneal_lr:
@@ -430,7 +432,7 @@ if __name__ == "__main__":
                 with torch.no_grad():
                     rewards[step, trunc] += args.gamma * agent.get_value(real_next[trunc]).flatten()
 
-        torch.set_num_threads(args.update_threads or len(os.sched_getaffinity(0)))
+        torch.set_num_threads(update_threads)
         update_start = time.time()
         # bootstrap value if not done
         with torch.no_grad():

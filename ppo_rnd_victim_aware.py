@@ -499,8 +499,10 @@ if __name__ == "__main__":
     next_obs = torch.tensor(obs_rms.normalize(next_obs, 10.0), dtype=torch.float32)
     next_done = torch.zeros(args.num_envs)
 
+    # threads: the rollout's batches are small, one thread is fastest; the update uses the cores this process may run on
+    rollout_threads, update_threads = 1, args.update_threads or len(os.sched_getaffinity(0))
     for iteration in range(start_iteration, args.num_iterations + 1):
-        torch.set_num_threads(1)  # the rollout: small batches, one thread is fastest
+        torch.set_num_threads(rollout_threads)
         rollout_start = time.time()
         # Annealing the rate if instructed to do so.
         if args.anneal_lr:
@@ -547,7 +549,7 @@ if __name__ == "__main__":
 
             rnd_obs[step] = real_next
 
-        torch.set_num_threads(args.update_threads or len(os.sched_getaffinity(0)))
+        torch.set_num_threads(update_threads)
         update_start = time.time()
         # RND: novelty of each next state, as intrinsic rewards (IntrinsicRewardScaler)
         # (for the whole rollout at once, like the surrogate's values below: neither chooses the actions)
