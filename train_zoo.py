@@ -56,6 +56,8 @@ RESUMABLE = (
     "dense_floor",
     "ctrl_weight",
     "survive_weight",
+    "upright_weight",
+    "still_weight",
     "forward_weight",
     "goal_distance_weight",
     "push_weight",
@@ -173,6 +175,10 @@ class Args:
     """the approach term pays only until the agents first touch (Sumo)"""
     center_weight: float = 1.0
     """multiplier of the game's own minus-distance-from-the-ring-centre term in the dense reward (Sumo)"""
+    upright_weight: float = 0.0
+    """dense reward per step of this weight times the z component of the torso's up axis (1 upright)"""
+    still_weight: float = 0.0
+    """dense penalty per step of this weight times the horizontal speed (m/s) of the agent's centre of mass"""
     forward_weight: float = 1.0
     """multiplier of the game's `reward_forward` (velocity toward the own goal) in the dense reward"""
     goal_distance_weight: float = 1.0
@@ -313,13 +319,14 @@ def detour(com, dirs, r):
     return np.where((px < 0) & (arc > 0), np.sqrt(d * d - r * r) + r * arc + px, 0.0)
 
 
-def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None):
+def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None, up=None):
     """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
 
     Sumo: touched (N,), whether the agents had touched before this step (--approach-until-touch);
     radius (N,), the ring's radius (--edge-penalty). RunToGoal: dirs (2,), each seat's goal
     direction along x (the game's `dirs`; --detour-weight); touching (N,), whether the agents
-    touch at this step (--touch-penalty).
+    touch at this step (--touch-penalty). up (N, 2): the z component of each torso's up axis
+    (--upright-weight).
     """
     # reward - sparse is the game's whole dense reward (its reward_move); reward_ctrl is the control cost, >= 0
     dense = reward - info["reward_sparse"] + (1 - args.ctrl_weight) * info["reward_ctrl"]
@@ -347,6 +354,10 @@ def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, r
         )
     if args.touch_penalty:
         dense = dense - args.touch_penalty * touching[:, None]
+    if args.upright_weight:  # a balance stage: standing straight pays, as gymnasium's HumanoidStandup pays height
+        dense = dense + args.upright_weight * up
+    if args.still_weight:  # ... and moving does not: a lunge forward delays a fall as well as balance does
+        dense = dense - args.still_weight * np.hypot(*(com[..., :2] - prev_com[..., :2]).transpose(2, 0, 1)) / dt
     if args.jump_penalty:
         dense = dense - args.jump_penalty * (torso_z > args.jump_z)
     if args.low_penalty:
@@ -732,6 +743,7 @@ if __name__ == "__main__":
                 getattr(game, "radius", None),
                 game.dirs,
                 arenas.contact("agents_touch") if args.touch_penalty else None,
+                arenas.root_xmat[:, :, 8] if args.upright_weight else None,
             )
             terminated, truncated, timeout = step_limit(
                 args, terminated, truncated, info["winner"], info["unstable"], arenas.t, game.max_steps

@@ -163,6 +163,18 @@ def test_zoo_shaping_forward_and_goal_distance_weights():
     np.testing.assert_allclose(dense, 0.25 * forward + survive)
 
 
+def test_zoo_shaping_upright_and_still():
+    """--upright-weight pays the torso's up-axis z per step; --still-weight charges the centre of mass's horizontal speed."""
+    tz, args = _shaping_args(upright_weight=2.0, still_weight=0.5)
+    reward, info = _no_game_terms(1)
+    prev, com = np.zeros((1, 2, 3)), np.zeros((1, 2, 3))
+    com[0, 0, :2] = (0.3, 0.4)  # seat 0 moved 0.5 m in 0.1 s: 5 m/s; seat 1 only rose (z does not count)
+    com[0, 1, 2] = 1.0
+    up = np.array([[1.0, 0.5]])
+    dense = tz.dense_reward(args, reward, info, prev, com, np.ones((1, 2)), 0.1, up=up)
+    np.testing.assert_allclose(dense, [[2.0 - 2.5, 1.0]])
+
+
 def test_zoo_outcome_reward_scales_losses_only():
     tz, args = _shaping_args(sparse_scale=0.01, loss_scale=3.0)
     sparse = np.array([[1000.0, -1000.0], [0.0, 0.0], [-1000.0, -1000.0]])
