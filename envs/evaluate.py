@@ -146,6 +146,7 @@ class Match:
         started = n
         active = np.ones(n, dtype=bool)  # arena is playing an episode that counts
         wins, ties, done = [0, 0], 0, 0
+        blowups = 0  # ties that are physics blow-ups (info["unstable"]), not outcomes of the rules
         # a line every ~5% of the run on a terminal (rewritten in place), every ~10% in a log
         every, last_report = max(1, self.episodes // (20 if sys.stderr.isatty() else 10)), 0
 
@@ -183,6 +184,7 @@ class Match:
                         wins[w] += 1
                     else:
                         ties += 1
+                        blowups += bool(info["unstable"][i])
                     done += 1
                     if i == 0 and writer is not None:
                         recorded += 1
@@ -213,9 +215,9 @@ class Match:
             if renderer is not None:
                 renderer.close()
         assert done == self.episodes and sum(wins) + ties == done
-        return self._result(wins, ties)
+        return self._result(wins, ties, blowups)
 
-    def _result(self, wins, ties) -> dict:
+    def _result(self, wins, ties, blowups) -> dict:
         e = self.episodes
         return {
             "env_id": self.env_id,
@@ -227,6 +229,7 @@ class Match:
             "num_arenas": self.n,
             "wins": {"agent0": wins[0], "agent1": wins[1]},
             "ties": ties,
+            "unstable_ties": blowups,
             "win_rate": {"agent0": wins[0] / e, "agent1": wins[1] / e},
             "tie_rate": ties / e,
             "non_loss_rate": {"agent0": (wins[0] + ties) / e, "agent1": (wins[1] + ties) / e},
@@ -287,6 +290,10 @@ def format_table(r: dict) -> str:
     for seat, spec, n, wr, nl in rows:
         lines.append(f"{seat:<6}  {spec:<{w}}  {n:>6}  {wr:>8.3f}  {nl:>13.3f}")
     lines.append(f"{'ties':<6}  {'':<{w}}  {r['ties']:>6}  {r['tie_rate']:>8.3f}")
+    if r.get("unstable_ties"):
+        lines.append(
+            f"{r['unstable_ties']} of the ties are physics blow-ups (the engine's `unstable`), not outcomes of the rules"
+        )
     return "\n".join(lines)
 
 

@@ -132,3 +132,23 @@ def test_bad_json_path_fails_before_playing(tmp_path):
         assert bad in p.stderr and "Traceback" not in p.stderr
         assert len(p.stderr.strip().splitlines()) == 1, p.stderr  # one line, no progress: nothing played
     assert os.listdir(tmp_path) == []
+
+
+def test_blow_ups_are_counted_among_the_ties(monkeypatch):
+    """A round that the engine ends as unstable (a physics blow-up) is a tie, and counted as such."""
+    from envs.core import Arenas
+    from envs.evaluate import evaluate, format_table
+
+    step = Arenas.step
+
+    def blow_up_at_step_3(self, a0, a1):
+        obs, reward, terminated, truncated, info = step(self, a0, a1)
+        hit = self.t == 3
+        info["unstable"] = info["unstable"] | hit
+        info["winner"] = np.where(hit, -1, info["winner"])
+        return obs, reward, terminated, truncated | hit, info
+
+    monkeypatch.setattr(Arenas, "step", blow_up_at_step_3)
+    r = evaluate("RunToGoalAnts-v0", "zero", "zero", 4, seed=0, num_arenas=2)
+    assert (r["ties"], r["unstable_ties"]) == (4, 4)
+    assert "4 of the ties are physics blow-ups" in format_table(r)
