@@ -462,8 +462,8 @@ if __name__ == "__main__":
     if args.num_envs < 2 or args.num_envs % 2 or args.num_steps < 1 or args.total_timesteps < 1:
         raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
     # game-specific shaping: each game lists the flags that apply to it (Game.trainer_options)
-    flags = ("push_weight", "approach_until_touch", "edge_penalty", "detour_weight", "touch_penalty")
-    foreign = [f for f in flags if getattr(args, f) and f not in game_cls.trainer_options]
+    game_specific = {f for g in envs.GAMES.values() for f in g.trainer_options}
+    foreign = [f for f in vars(args) if f in game_specific and getattr(args, f) and f not in game_cls.trainer_options]
     if foreign:
         names = ", ".join("--" + f.replace("_", "-") for f in foreign)
         own = ", ".join("--" + f.replace("_", "-") for f in game_cls.trainer_options) or "none"

@@ -18,8 +18,9 @@ import tyro
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from envs import ENV_IDS  # noqa: E402
+from envs.evaluate import write_json  # noqa: E402
 from envs.zoo import ZOO_DIR, available  # noqa: E402
-from tools.ship_zoo import quality, write_manifest  # noqa: E402
+from tools.ship_zoo import quality  # noqa: E402
 
 
 @dataclass
@@ -42,7 +43,7 @@ def remeasure(path: str, reason: str) -> dict:
     )
     m["quality"] = quality(m["env_id"], m["zoo"], seat, episodes)
     m["quality_date"] = time.strftime("%Y-%m-%d")
-    write_manifest(path, m)
+    write_json(path, m)
     return m
 
 

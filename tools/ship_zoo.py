@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import tyro
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from envs.evaluate import evaluate  # noqa: E402
+from envs.evaluate import evaluate, write_json, write_text  # noqa: E402
 from envs.opponents import make_opponent  # noqa: E402
 from envs.policy import read_checkpoint  # noqa: E402
 from envs.zoo import ZOO_DIR  # noqa: E402
@@ -86,18 +86,9 @@ def write_recipe(manifest: dict, name: str) -> str:
     ]
     path = os.path.join(ROOT, rel)
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    with open(path + ".tmp", "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.chmod(path + ".tmp", 0o755)
-    os.replace(path + ".tmp", path)
+    write_text(path, "\n".join(lines) + "\n")
+    os.chmod(path, 0o755)
     return rel
-
-
-def write_manifest(path, manifest) -> None:
-    """Write a manifest atomically (temp file, then rename)."""
-    with open(path + ".tmp", "w") as f:
-        json.dump(manifest, f, indent=2)
-    os.replace(path + ".tmp", path)
 
 
 def main(args):
@@ -127,7 +118,7 @@ def main(args):
         "quality": quality(args.env_id, f"zoo:{args.zoo_id}", args.seat, args.episodes),
     }
     manifest["recipe"] = write_recipe(manifest, name)
-    write_manifest(os.path.join(folder, name + ".json"), manifest)
+    write_json(os.path.join(folder, name + ".json"), manifest)
     print(json.dumps(manifest["quality"], indent=2))
 
 
