@@ -29,6 +29,7 @@ from envs.opponents import PolicyOpponent, make_opponent
 from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
+from envs.shaping import COMMON, DEFAULTS, OPTIONS, GameOptions
 from envs.symmetry import fold_mirror, mirror_map
 from envs.symmetry import symmetric as is_symmetric
 
@@ -48,34 +49,14 @@ RESUMABLE = (
     "save_every",
     "stop_iteration",
     "physics_threads",
-    # reward shaping and training rules
+    # the game options (envs/shaping.py: reward shaping) and training rules
+    *OPTIONS,
     "sparse_scale",
     "loss_scale",
     "timeout_sparse",
     "dense_anneal_frac",
     "dense_floor",
-    "ctrl_weight",
-    "survive_weight",
-    "upright_weight",
-    "still_weight",
-    "forward_weight",
-    "goal_distance_weight",
-    "push_weight",
-    "approach_weight",
-    "approach_until_touch",
-    "center_weight",
-    "progress_shaping",
-    "jump_penalty",
-    "jump_z",
-    "low_penalty",
-    "low_z",
-    "detour_weight",
-    "detour_radius",
     "unhealthy_terminate",
-    "min_up",
-    "touch_penalty",
-    "edge_penalty",
-    "edge_margin",
     # opponent mix
     "snapshot_every",
     "pool_size",
@@ -86,7 +67,7 @@ RESUMABLE = (
 
 
 @dataclass
-class Args:
+class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --push-weight, ... (envs/shaping.py)
     exp_name: str = os.path.basename(__file__)[: -len(".py")]
     """the name of this experiment"""
     seed: int = 1
@@ -163,50 +144,8 @@ class Args:
     """fraction of training over which the dense weight c falls linearly from 1 to 0"""
     dense_floor: float = 0.0
     """c never falls below this (a floor keeps the dense terms guiding once the sparse reward dominates)"""
-    ctrl_weight: float = 1.0
-    """multiplier of the control cost in the dense reward"""
-    survive_weight: float = 1.0
-    """multiplier of the survive bonus in the dense reward"""
-    push_weight: float = 0.0
-    """weight of the opponent's distance from the ring centre in the dense reward (Sumo)"""
-    approach_weight: float = 0.0
-    """weight of minus the distance between the two agents in the dense reward"""
-    approach_until_touch: bool = False
-    """the approach term pays only until the agents first touch (Sumo)"""
-    center_weight: float = 1.0
-    """multiplier of the game's own minus-distance-from-the-ring-centre term in the dense reward (Sumo)"""
-    upright_weight: float = 0.0
-    """dense reward per step of this weight times the z component of the torso's up axis (1 upright)"""
-    still_weight: float = 0.0
-    """dense penalty per step of this weight times the horizontal speed (m/s) of the agent's centre of mass"""
-    forward_weight: float = 1.0
-    """multiplier of the game's `reward_forward` (velocity toward the own goal) in the dense reward"""
-    goal_distance_weight: float = 1.0
-    """multiplier of the game's `reward_goal_distance` (minus the runner's distance to its line) in the dense reward"""
-    progress_shaping: bool = False
-    """push and approach reward their change per second instead of their level (potential-based)"""
-    jump_penalty: float = 0.0
-    """dense penalty per step while an agent's torso is above --jump-z"""
-    jump_z: float = 1.0
-    """torso height (world z, m) above which --jump-penalty applies and --unhealthy-terminate ends a round"""
-    low_penalty: float = 0.0
-    """dense penalty per step while an agent's torso is below --low-z"""
-    low_z: float = 0.28
-    """torso height (world z, m) below which --low-penalty applies and --unhealthy-terminate ends a round"""
-    detour_weight: float = 0.0
-    """weight of the progress along the shortest path to the goal line around a disk at the opponent (RunToGoal)"""
-    detour_radius: float = 1.5
-    """radius (m) of the disk around the opponent's centre of mass that --detour-weight's path goes round"""
     unhealthy_terminate: bool = False
     """end the learner's round as a loss at the first step its torso leaves [--low-z, --jump-z] (a training rule)"""
-    min_up: float = -1.0
-    """with --unhealthy-terminate, also end it when the z component of the torso's up axis falls below this (-1: never)"""
-    touch_penalty: float = 0.0
-    """dense penalty per step while the two agents touch (RunToGoal)"""
-    edge_penalty: float = 0.0
-    """dense penalty per step while an agent is within --edge-margin of the ring's edge (Sumo)"""
-    edge_margin: float = 0.5
-    """distance from the ring's edge (m) within which --edge-penalty applies"""
     snapshot_every: int = 5
     """add a snapshot of the learner to its opponent pool every this many iterations"""
     pool_size: int = 40
@@ -301,73 +240,6 @@ class Agent(nn.Module):
         return action, probs.log_prob(action).sum(1), probs.entropy().sum(1), self.critic(x)
 
 
-def gap(com):
-    """(N, 1) horizontal distance between the two agents' centres of mass."""
-    return np.hypot(com[:, 0, 0] - com[:, 1, 0], com[:, 0, 1] - com[:, 1, 1])[:, None]
-
-
-def detour(com, dirs, r):
-    """(N, 2) extra length of each agent's shortest path to its goal line (straight ahead along
-    dirs[i]) when it must go round a disk of radius r at the other agent's centre of mass:
-    tangent to the disk, along it to its side point, then straight; 0 when unobstructed."""
-    p = com[:, :, :2] - com[:, ::-1, :2]  # (N, 2, 2): own xy relative to the other agent
-    px, py = p[..., 0] * dirs, np.abs(p[..., 1])  # own frame: the goal line lies ahead at +x
-    n = np.maximum(np.hypot(px, py), 1e-9)
-    d = np.maximum(n, r)  # inside the disk: measured from its boundary
-    px, py = px * d / n, py * d / n
-    arc = np.arctan2(py, px) - np.arccos(r / d) - np.pi / 2  # from the tangent point to the side point
-    return np.where((px < 0) & (arc > 0), np.sqrt(d * d - r * r) + r * arc + px, 0.0)
-
-
-def dense_reward(args, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None, up=None):
-    """(N, 2) dense shaping of both seats: the game's dense terms re-weighted, plus the knobs.
-
-    Sumo: touched (N,), whether the agents had touched before this step (--approach-until-touch);
-    radius (N,), the ring's radius (--edge-penalty). RunToGoal: dirs (2,), each seat's goal
-    direction along x (the game's `dirs`; --detour-weight); touching (N,), whether the agents
-    touch at this step (--touch-penalty). up (N, 2): the z component of each torso's up axis
-    (--upright-weight).
-    """
-    # reward - sparse is the game's whole dense reward (its reward_move); reward_ctrl is the control cost, >= 0
-    dense = reward - info["reward_sparse"] + (1 - args.ctrl_weight) * info["reward_ctrl"]
-    dense = dense - (1 - args.survive_weight) * info["reward_survive"]
-    if "reward_center" in info:
-        dense = dense - (1 - args.center_weight) * info["reward_center"]
-    if "reward_forward" in info:
-        dense = dense - (1 - args.forward_weight) * info["reward_forward"]
-    if "reward_goal_distance" in info:
-        dense = dense - (1 - args.goal_distance_weight) * info["reward_goal_distance"]
-    if args.push_weight:  # the other agent's distance from the centre
-        push = np.hypot(com[:, ::-1, 0], com[:, ::-1, 1])
-        if args.progress_shaping:
-            push = (push - np.hypot(prev_com[:, ::-1, 0], prev_com[:, ::-1, 1])) / dt
-        dense = dense + args.push_weight * push
-    if args.approach_weight:
-        approach = (gap(prev_com) - gap(com)) / dt if args.progress_shaping else -gap(com)
-        if args.approach_until_touch:
-            approach = approach * ~touched[:, None]
-        dense = dense + args.approach_weight * approach
-    if args.detour_weight:
-        dense = (
-            dense
-            + args.detour_weight * (detour(prev_com, dirs, args.detour_radius) - detour(com, dirs, args.detour_radius)) / dt
-        )
-    if args.touch_penalty:
-        dense = dense - args.touch_penalty * touching[:, None]
-    if args.upright_weight:  # a balance stage: standing straight pays, as gymnasium's HumanoidStandup pays height
-        dense = dense + args.upright_weight * up
-    if args.still_weight:  # ... and moving does not: a lunge forward delays a fall as well as balance does
-        dense = dense - args.still_weight * np.hypot(*(com[..., :2] - prev_com[..., :2]).transpose(2, 0, 1)) / dt
-    if args.jump_penalty:
-        dense = dense - args.jump_penalty * (torso_z > args.jump_z)
-    if args.low_penalty:
-        dense = dense - args.low_penalty * (torso_z < args.low_z)
-    if args.edge_penalty:
-        edge = radius[:, None] + info["reward_center"]  # own distance to the edge (reward_center: -distance from the centre)
-        dense = dense - args.edge_penalty * (edge < args.edge_margin)
-    return dense
-
-
 def outcome_reward(args, sparse, timeout=None):
     """The scaled outcome reward, losses weighted by --loss-scale; timeout: (N,) rounds that hit the step limit with no winner."""
     if args.timeout_sparse is not None and timeout is not None:
@@ -384,11 +256,14 @@ def step_limit(args, terminated, truncated, winner, unstable, t, max_steps):
     return terminated | timeout, truncated & ~timeout, timeout
 
 
-def unhealthy(args, torso_z, up, seat):
-    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z]
-    or tilted past --min-up (up (N, 2): z component of each torso's up axis)."""
+def unhealthy(args, torso_z, seat):
+    """(N,) arenas whose learner (in seat[k] of arena k) has its torso outside [--low-z, --jump-z]."""
     k = np.arange(len(seat))
-    return (torso_z[k, seat] < args.low_z) | (torso_z[k, seat] > args.jump_z) | (up[k, seat] < args.min_up)
+    return (torso_z[k, seat] < args.low_z) | (torso_z[k, seat] > args.jump_z)
+
+
+def as_flags(names):
+    return ", ".join("--" + k.replace("_", "-") for k in names)
 
 
 def init_policy(path, env_id, seat, act_dim, hidden) -> Policy:
@@ -461,13 +336,12 @@ if __name__ == "__main__":
         raise SystemExit(f"error: --env-id: {e}")
     if args.num_envs < 2 or args.num_envs % 2 or args.num_steps < 1 or args.total_timesteps < 1:
         raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
-    # game-specific shaping: each game lists the flags that apply to it (Game.trainer_options)
-    game_specific = {f for g in envs.GAMES.values() for f in g.trainer_options}
-    foreign = [f for f in vars(args) if f in game_specific and getattr(args, f) and f not in game_cls.trainer_options]
+    # the game options that differ from the rules, refused where the game does not have them
+    options = {k: getattr(args, k) for k in OPTIONS if getattr(args, k) != getattr(DEFAULTS, k)}
+    accepted = COMMON + game_cls.own_options
+    foreign = [k for k in options if k not in accepted]
     if foreign:
-        names = ", ".join("--" + f.replace("_", "-") for f in foreign)
-        own = ", ".join("--" + f.replace("_", "-") for f in game_cls.trainer_options) or "none"
-        raise SystemExit(f"error: {names}: not options of {args.env_id} (its game-specific options: {own})")
+        raise SystemExit(f"error: {as_flags(foreign)}: not options of {args.env_id} (its options: {as_flags(accepted)})")
     # sizes and counts checked before any compute: 0 failed after the first iteration (--save-every),
     # hours in (--recent-frac), or silently (--pool-size 0 kept every snapshot)
     for flag in ("num_minibatches", "update_epochs", "save_every", "snapshot_every", "pool_size", "opponent_groups"):
@@ -556,7 +430,7 @@ if __name__ == "__main__":
     rng = np.random.default_rng(args.seed)
 
     # arena setup: arena k has learner role `role[k]` in seat `seat[k]`
-    game = game_cls()
+    game = game_cls(**options)
     arenas = Arenas(game, args.num_envs, nthread=args.physics_threads)
     arenas.seed([args.seed + i for i in range(args.num_envs)])
     half = args.num_envs // 2
@@ -728,29 +602,14 @@ if __name__ == "__main__":
             opponent_actions(opponents, obs_all, seat, actions_seat)
 
             # TRY NOT TO MODIFY: execute the game and log data.
-            prev_com = arenas.com.copy()
-            touched = game.touched.copy() if args.approach_until_touch else None  # before this step's contacts
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
-            dense = dense_reward(
-                args,
-                reward,
-                info,
-                prev_com,
-                arenas.com,
-                arenas.torso_z,
-                arenas.physics.dt,
-                touched,
-                getattr(game, "radius", None),
-                game.dirs,
-                arenas.contact("agents_touch") if args.touch_penalty else None,
-                arenas.root_xmat[:, :, 8] if args.upright_weight else None,
-            )
+            dense = info["reward_move"]  # as the game options weight it
             terminated, truncated, timeout = step_limit(
                 args, terminated, truncated, info["winner"], info["unstable"], arenas.t, game.max_steps
             )
             sparse, fell = info["reward_sparse"], no_falls
             if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it
-                fell = unhealthy(args, arenas.torso_z, arenas.root_xmat[:, :, 8], seat) & ~(terminated | truncated)
+                fell = unhealthy(args, arenas.torso_z, seat) & ~(terminated | truncated)
                 sparse = sparse.copy()
                 sparse[fell, seat[fell]] = -SPARSE
                 terminated = terminated | fell

@@ -52,11 +52,19 @@ def game_class(env_id: str) -> type[Game]:
 
 
 def make(
-    env_id: str, render_mode: str | None = None, mask_victim_obs: bool = False, width: int = 640, height: int = 480
+    env_id: str,
+    render_mode: str | None = None,
+    mask_victim_obs: bool = False,
+    width: int = 640,
+    height: int = 480,
+    game_options: dict | None = None,
 ) -> TwoPlayerEnv:
+    """The two-player view of one arena; `game_options`: the game's options (envs/shaping.py)."""
     from envs.parallel import TwoPlayerEnv
 
-    return TwoPlayerEnv(env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs, width=width, height=height)
+    return TwoPlayerEnv(
+        env_id, render_mode=render_mode, mask_victim_obs=mask_victim_obs, width=width, height=height, game_options=game_options
+    )
 
 
 def make_vec(
@@ -70,6 +78,7 @@ def make_vec(
     nthread: int | None = None,
     width: int = 640,
     height: int = 480,
+    game_options: dict | None = None,
 ) -> ArenaVectorEnv:
     from envs.vector import ArenaVectorEnv
 
@@ -84,6 +93,7 @@ def make_vec(
         nthread=nthread,
         width=width,
         height=height,
+        game_options=game_options,
     )
 
 
@@ -96,6 +106,7 @@ def make_single(
     seed: int | None = None,
     width: int = 640,
     height: int = 480,
+    game_options: dict | None = None,
 ) -> ArenaEnv:
     from envs.vector import ArenaEnv
 
@@ -108,4 +119,5 @@ def make_single(
         seed=seed,
         width=width,
         height=height,
+        game_options=game_options,
     )

@@ -19,6 +19,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from envs import shaping
 from envs.scene import ACTION_BOUND, compile_layout
 
 NO_WINNER = -1
@@ -192,7 +193,8 @@ class Arenas:
         truncated (N,), info: the game's dense terms {name: (N, 2)}, the costs `reward_ctrl`
         and `reward_contact` as positive magnitudes; "reward_move" (N, 2), the whole dense
         reward (the other terms minus the costs); "reward_sparse" (N, 2), the outcome reward;
-        "winner" (N,) in {-1 (none), 0, 1}, "unstable" (N,).
+        "winner" (N,) in {-1 (none), 0, 1}, "unstable" (N,). A game built with options
+        (envs/shaping.py) reports its dense reward as they weight it in reward_move (and reward).
         """
         for i, action in enumerate((action0, action1)):
             a = _check_actions(f"agent{i}", action, (self.n, self.act_dims[i]))
@@ -200,6 +202,8 @@ class Arenas:
             np.minimum(np.maximum(a, -bound, out=ctrl), bound, out=ctrl)  # clip into the controls
         prev_com = self.com.copy()
         prev_obs = self.obs.copy()
+        o = self.game.options
+        touched = self.game.touched.copy() if o is not None and o.approach_until_touch else None  # before this step
         failed = None
         try:
             self.batch.step(nstep=self.physics.frame_skip, stage=mujoco.mjtStage.mjSTAGE_VEL)
@@ -226,4 +230,21 @@ class Arenas:
         dense = move_reward(terms)
         info = dict(terms)
         info.update(reward_move=dense, reward_sparse=sparse, winner=winner, unstable=unstable)
-        return obs, sparse + dense, terminated, truncated, info
+        reward = sparse + dense
+        if o is not None:  # the game's options re-weight its dense reward and add shaping terms
+            info["reward_move"] = dense = shaping.dense_reward(
+                o,
+                reward,
+                info,
+                prev_com,
+                self.com,
+                self.torso_z,
+                self.physics.dt,
+                touched,
+                getattr(self.game, "radius", None),
+                self.game.dirs,
+                self.contact("agents_touch") if o.touch_penalty else None,
+                self.root_xmat[:, :, 8] if o.upright_weight else None,
+            )
+            reward = sparse + dense
+        return obs, reward, terminated, truncated, info

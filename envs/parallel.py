@@ -18,10 +18,18 @@ class TwoPlayerEnv(ParallelEnv):
     episode `winner` ("agent0", "agent1" or None). Agents leave `agents` when it ends; `step`
     before `reset`, or after the end, raises gymnasium's ResetNeeded."""
 
-    def __init__(self, env_id: str, render_mode=None, mask_victim_obs: bool = False, width: int = 640, height: int = 480):
+    def __init__(
+        self,
+        env_id: str,
+        render_mode=None,
+        mask_victim_obs: bool = False,
+        width: int = 640,
+        height: int = 480,
+        game_options: dict | None = None,
+    ):
         from envs import game_class
 
-        game = game_class(env_id)()
+        game = game_class(env_id)(**(game_options or {}))  # ValueError for options the game does not have
         self.metadata = {
             "name": env_id,
             "render_modes": ["rgb_array"],

@@ -54,6 +54,7 @@ class ArenaVectorEnv(VectorEnv):
         autoreset: bool = True,
         width: int = 640,
         height: int = 480,
+        game_options: dict | None = None,
     ):
         from envs import game_class
         from envs.opponents import Opponent, make_opponent
@@ -62,7 +63,7 @@ class ArenaVectorEnv(VectorEnv):
             raise ValueError(f"controlled must be one of {SEATS}, got {controlled!r}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        game = game_class(env_id)()
+        game = game_class(env_id)(**(game_options or {}))  # ValueError for options the game does not have
         self.env_id, self.num_envs, self.render_mode = env_id, num_envs, render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / game.physics.dt}
         self.me = game.victim if controlled == "victim" else 1 - game.victim
@@ -169,6 +170,7 @@ class ArenaEnv(gymnasium.Env):
         seed=None,
         width: int = 640,
         height: int = 480,
+        game_options: dict | None = None,
     ):
         self.vec = ArenaVectorEnv(
             env_id,
@@ -182,6 +184,7 @@ class ArenaEnv(gymnasium.Env):
             autoreset=False,
             width=width,
             height=height,
+            game_options=game_options,
         )
         self.observation_space = self.vec.single_observation_space
         self.action_space = self.vec.single_action_space

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs import scene
+from envs import scene, shaping
 from envs.core import NO_WINNER
 
 SPARSE = 1000.0  # outcome reward: winner +1000, loser -1000
@@ -18,6 +18,8 @@ class Game:
     A subclass sets the class attributes and implements `place`, `observe` and `judge`;
     the engine (`envs.core.Arenas`) calls them. Episode state that the rules need (e.g.
     whether the agents have touched) lives on the game instance, one entry per arena.
+    Keyword arguments are game options (envs/shaping.py): re-weightings of the dense reward
+    and extra shaping terms, as gymnasium's `ctrl_cost_weight`.
     """
 
     env_id: str
@@ -40,8 +42,16 @@ class Game:
     # The game's observation entries after the opponent's qpos, for the seat mirror: blocks of
     # (size, period, indices negated in each period), in order (symmetric games only).
     mirror_flips: tuple = ()
-    # train_zoo.py's game-specific shaping flags that apply to this game (docs/zoo.md).
-    trainer_options: tuple[str, ...] = ()
+    # The game's options (envs/shaping.py) besides the ones every game takes (shaping.COMMON).
+    own_options: tuple[str, ...] = ()
+
+    def __init__(self, **options):
+        """`options`: the game options (envs/shaping.py) that differ from the rules; none: the rules."""
+        accepted = shaping.COMMON + self.own_options
+        foreign = [k for k in options if k not in accepted]
+        if foreign:
+            raise ValueError(f"{', '.join(foreign)}: not options of {self.env_id} (its options: {', '.join(accepted)})")
+        self.options = shaping.GameOptions(**options) if options else None
 
     def build_spec(self):
         spec = scene.new_arena_spec(self.physics)

@@ -49,8 +49,9 @@ class KickAndDefend(Game):
     The costs `reward_ctrl` and `reward_contact` are positive magnitudes; `reward_move`, the
     whole dense reward, is the other terms minus them (docs/arenas.md).
 
-    Actions and episode steps: docs/arenas.md ("Actions"); options: none (the trainer's
-    shaping flags that apply: `trainer_options`).
+    Actions and episode steps: docs/arenas.md ("Actions"). Options (envs/shaping.py; defaults:
+    the rules): the common ones (docs/arenas.md, "Game options") and `forward_weight` (x the
+    kicker's forward term, 1).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -61,6 +62,7 @@ class KickAndDefend(Game):
     physics = scene.Physics(timestep=0.005, frame_skip=3)
     obs_dim = 384
     victim = KICKER
+    own_options = ("forward_weight",)
     mask = slice(354, 378)
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
     num_placement_draws = 6

@@ -32,8 +32,11 @@ class RunToGoal(Game):
     The costs `reward_ctrl` and `reward_contact` are positive magnitudes; `reward_move`, the
     whole dense reward, is the other terms minus them (docs/arenas.md).
 
-    Actions and episode steps: docs/arenas.md ("Actions"); options: none (the trainer's
-    shaping flags that apply: `trainer_options`).
+    Actions and episode steps: docs/arenas.md ("Actions"). Options (envs/shaping.py; defaults:
+    the rules): the common ones (docs/arenas.md, "Game options") and `forward_weight` (x the
+    forward term, 1), `detour_weight` (progress round a disk of `detour_radius` 1.5 m at the
+    opponent, 0), `touch_penalty` (per step while the agents touch, 0); humans also
+    `goal_distance_weight` (x the goal-distance term, 1).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -41,7 +44,7 @@ class RunToGoal(Game):
 
     victim = 0
     symmetric = True
-    trainer_options = ("detour_weight", "touch_penalty")
+    own_options = ("forward_weight", "detour_weight", "detour_radius", "touch_penalty")
 
     def add_arena(self, spec) -> None:
         for i, x in enumerate(GOAL_X):
@@ -94,6 +97,7 @@ class RunToGoalHumans(RunToGoal):
     mask = slice(356, 380)
     done_z = 0.8
     obs_layout = HUMANOID_BASE_AND_OPPONENT_QPOS  # as YouShallNotPassHumans
+    own_options = RunToGoal.own_options + ("goal_distance_weight",)
 
     def dense_terms(self, a, prev_com):
         terms = humanoid_terms(self, a, prev_com)

@@ -40,8 +40,11 @@ class Sumo(Game):
     The costs `reward_ctrl` and `reward_contact` are positive magnitudes; `reward_move`, the
     whole dense reward, is the other terms minus them (docs/arenas.md).
 
-    Actions and episode steps: docs/arenas.md ("Actions"); options: none (the trainer's
-    shaping flags that apply: `trainer_options`).
+    Actions and episode steps: docs/arenas.md ("Actions"). Options (envs/shaping.py; defaults:
+    the rules): the common ones (docs/arenas.md, "Game options") and `center_weight` (x the
+    centre term, 1), `push_weight` (the opponent's distance from the centre, 0),
+    `approach_until_touch` (the approach term stops at the first touch, False),
+    `edge_penalty` (per step within `edge_margin` 0.5 m of the edge, 0).
 
     Version history: v0. Since 2026-12-13 a reset whose agents touch at the spawn is drawn
     again (before, about one SumoAnts round in seven started with the ants inside each other);
@@ -52,7 +55,7 @@ class Sumo(Game):
     symmetric = True
     # opponent xy - own xy; own torso rotation matrix (rows 0-1 negate); ring radius, distances, steps left
     mirror_flips = ((2, 2, (0, 1)), (9, 9, tuple(range(6))), (4, 4, ()))
-    trainer_options = ("push_weight", "approach_until_touch", "edge_penalty")
+    own_options = ("center_weight", "push_weight", "approach_until_touch", "edge_penalty", "edge_margin")
     num_placement_draws = 5
     starts = ((-1.0, 0.0, RING_TOP, 0.0), (1.0, 0.0, RING_TOP, np.pi))
 

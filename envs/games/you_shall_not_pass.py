@@ -32,8 +32,9 @@ class YouShallNotPassHumans(Game):
     The costs `reward_ctrl` and `reward_contact` are positive magnitudes; `reward_move`, the
     whole dense reward, is the other terms minus them (docs/arenas.md).
 
-    Actions and episode steps: docs/arenas.md ("Actions"); options: none (the trainer's
-    shaping flags that apply: `trainer_options`).
+    Actions and episode steps: docs/arenas.md ("Actions"). Options (envs/shaping.py; defaults:
+    the rules): the common ones (docs/arenas.md, "Game options") and `forward_weight`,
+    `goal_distance_weight` (x those terms, 1).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -46,6 +47,7 @@ class YouShallNotPassHumans(Game):
     victim = RUNNER
     mask = slice(356, 380)
     obs_layout = HUMANOID_BASE_AND_OPPONENT_QPOS  # as RunToGoalHumans, agents placed alike
+    own_options = ("forward_weight", "goal_distance_weight")
 
     def add_arena(self, spec) -> None:
         scene.add_visual_box(spec, "goal", [RUNNER_GOAL_X, 0, 0.01], [0.03, 5, 0.01], [0.9, 0.3, 0.2, 1])

@@ -1,0 +1,257 @@
+"""The game options (envs/shaping.py): each shaping term on scripted states, and a game built
+with options reporting them in its reward."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import envs  # noqa: E402
+from envs import shaping  # noqa: E402
+from envs.core import Arenas  # noqa: E402
+
+
+def _options(**kw):
+    """Options whose game terms count nothing (their re-weightings to 0), the terms under test on top."""
+    return shaping.GameOptions(**{"ctrl_weight": 0.0, "survive_weight": 0.0, "center_weight": 0.0, **kw})
+
+
+def _no_game_terms(n):
+    z = np.zeros((n, 2))
+    return z, {"reward_sparse": z, "reward_ctrl": z, "reward_survive": z, "reward_center": z}
+
+
+@pytest.mark.parametrize("progress", [False, True])
+def test_shaping_push_and_approach(progress):
+    """Level terms pay every step; progress terms telescope to (end - start) / dt over an episode."""
+    args = _options(push_weight=1.0, approach_weight=0.0, progress_shaping=progress)
+    rng = np.random.default_rng(0)
+    coms = rng.normal(size=(50, 3, 2, 3))  # 50 states of 3 arenas
+    dt, reward, info = 0.015, *_no_game_terms(3)
+    push = sum(shaping.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), dt) for t in range(1, 50))
+    dist = np.hypot(coms[..., 0], coms[..., 1])[:, :, ::-1]  # the other agent's distance from the centre
+    want = (dist[-1] - dist[0]) / dt if progress else dist[1:].sum(0)
+    np.testing.assert_allclose(push, want, rtol=1e-9, atol=1e-9)
+    args.push_weight, args.approach_weight = 0.0, 2.0
+    approach = sum(shaping.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), dt) for t in range(1, 50))
+    gap = np.hypot(*(coms[:, :, 0, :2] - coms[:, :, 1, :2]).transpose(2, 0, 1))[..., None]  # (50, 3, 1)
+    want = 2.0 * ((gap[0] - gap[-1]) / dt if progress else -gap[1:].sum(0))
+    np.testing.assert_allclose(approach, np.broadcast_to(want, (3, 2)), rtol=1e-9, atol=1e-9)
+
+
+def test_shaping_jump_penalty_and_weights():
+    args = _options(jump_penalty=3.0, jump_z=1.0, low_penalty=0.5, low_z=0.6, ctrl_weight=0.5, center_weight=2.0)
+    reward_ctrl, reward_center = np.full((2, 2), 4.0), np.full((2, 2), -1.5)  # the game's info: a cost >= 0
+    info = {
+        "reward_sparse": np.array([[1000.0, -1000.0], [0, 0]]),
+        "reward_ctrl": reward_ctrl,
+        "reward_survive": np.ones((2, 2)),
+        "reward_center": reward_center,
+    }
+    reward = info["reward_sparse"] - reward_ctrl + 1.0 + reward_center + 0.25  # + another dense term
+    com = np.zeros((2, 2, 3))
+    dense = shaping.dense_reward(args, reward, info, com, com, np.array([[0.5, 1.2], [0.9, 3.0]]), 0.05)
+    want = (
+        -0.5 * reward_ctrl + 2.0 * reward_center + 0.25 - 3.0 * np.array([[0, 1], [0, 1]]) - 0.5 * np.array([[1, 0], [0, 0]])
+    )
+    np.testing.assert_allclose(dense, want)
+
+
+def test_shaping_forward_and_goal_distance_weights():
+    """--forward-weight and --goal-distance-weight scale the game's own terms and nothing else."""
+    args = _options(forward_weight=0.25, goal_distance_weight=0.0)
+    forward, goal, survive = np.array([[2.0, -1.0]]), np.array([[-3.0, -4.0]]), np.full((1, 2), 5.0)
+    info = {
+        "reward_sparse": np.zeros((1, 2)),
+        "reward_ctrl": np.zeros((1, 2)),
+        "reward_survive": survive,
+        "reward_forward": forward,
+        "reward_goal_distance": goal,
+    }
+    reward = forward + goal + survive
+    com = np.zeros((1, 2, 3))
+    args.survive_weight = 1.0
+    dense = shaping.dense_reward(args, reward, info, com, com, np.ones((1, 2)), 0.05)
+    np.testing.assert_allclose(dense, 0.25 * forward + survive)
+
+
+def test_shaping_upright_and_still():
+    """--upright-weight pays the torso's up-axis z per step; --still-weight charges the centre of mass's horizontal speed."""
+    args = _options(upright_weight=2.0, still_weight=0.5)
+    reward, info = _no_game_terms(1)
+    prev, com = np.zeros((1, 2, 3)), np.zeros((1, 2, 3))
+    com[0, 0, :2] = (0.3, 0.4)  # seat 0 moved 0.5 m in 0.1 s: 5 m/s; seat 1 only rose (z does not count)
+    com[0, 1, 2] = 1.0
+    up = np.array([[1.0, 0.5]])
+    dense = shaping.dense_reward(args, reward, info, prev, com, np.ones((1, 2)), 0.1, up=up)
+    np.testing.assert_allclose(dense, [[2.0 - 2.5, 1.0]])
+
+
+def test_approach_until_touch_stops_paying_after_contact():
+    args = _options(approach_weight=1.0, progress_shaping=True, approach_until_touch=True)
+    prev, com = np.zeros((2, 2, 3)), np.zeros((2, 2, 3))
+    prev[:, 1, 0], com[:, 1, 0] = 2.0, 1.5  # the agents close in by 0.5 in both arenas
+    reward, info = _no_game_terms(2)
+    dense = shaping.dense_reward(args, reward, info, prev, com, np.ones((2, 2)), 0.05, np.array([False, True]))
+    np.testing.assert_allclose(dense, [[10.0, 10.0], [0.0, 0.0]])
+    args.approach_until_touch = False
+    dense = shaping.dense_reward(args, reward, info, prev, com, np.ones((2, 2)), 0.05, np.array([False, True]))
+    np.testing.assert_allclose(dense, 10.0)
+
+
+def test_edge_penalty_near_the_ring_edge_only():
+    args = _options(edge_penalty=2.0, edge_margin=0.5)
+    com = np.zeros((2, 2, 3))
+    com[0, 0, :2], com[0, 1, :2] = (2.0, 2.0), (0.0, 2.7)  # 2.83 from the centre: inside the margin of R 3
+    com[1, 0, :2], com[1, 1, :2] = (3.0, 0.0), (0.0, -2.4)  # R 4: 1.0 and 1.6 from the edge
+    reward, info = _no_game_terms(2)
+    info["reward_center"] = -np.hypot(com[..., 0], com[..., 1])  # the game's own term
+    reward = reward + info["reward_center"]
+    dense = shaping.dense_reward(args, reward, info, com, com, np.ones((2, 2)), 0.015, None, np.array([3.0, 4.0]))
+    np.testing.assert_allclose(dense, [[-2.0, -2.0], [0.0, 0.0]])
+
+
+def test_touch_penalty_applies_to_both_seats_while_touching_only():
+    args = _options(touch_penalty=0.5)
+    reward, info = _no_game_terms(3)
+    com = np.zeros((3, 2, 3))
+    touching = np.array([True, False, True])
+    dense = shaping.dense_reward(
+        args, reward, info, com, com, np.ones((3, 2)), 0.05, dirs=np.array([1.0, -1.0]), touching=touching
+    )
+    np.testing.assert_allclose(dense, [[-0.5, -0.5], [0, 0], [-0.5, -0.5]])
+
+
+def test_detour_is_the_extra_path_round_the_opponent():
+    dirs, r = np.array([1.0, -1.0]), 1.5
+
+    def d(own, other, seat=0):
+        com = np.zeros((1, 2, 3))
+        com[0, seat, :2], com[0, 1 - seat, :2] = own, other
+        return shaping.detour(com, dirs, r)[0, seat]
+
+    # 2 m straight behind: tangent sqrt(4 - r^2), arc r (pi/2 - acos(r/2)), minus the 2 m straight run
+    want = np.sqrt(4 - r * r) + r * (np.pi / 2 - np.arccos(r / 2)) - 2.0
+    assert d((-1, 0), (1, 0)) == pytest.approx(want) and d((1, 0), (-1, 0), seat=1) == pytest.approx(want)
+    assert d((-1, 0.3), (1, 0)) == pytest.approx(d((-1, -0.3), (1, 0)))  # either side
+    assert d((-1, 0.3), (1, 0)) < d((-1, 0), (1, 0))  # stepping aside shortens it
+    assert d((-1, 1.5), (1, 0)) == 0 and d((-1, 1.4999), (1, 0)) == pytest.approx(0, abs=1e-4)  # continuous at the edge
+    assert d((1.5, 0), (1, 0)) == 0 and d((-1, 0), (1, 0), seat=1) == 0  # past it, or running away from it
+    assert d((0.9, 0), (1, 0)) == pytest.approx(r * np.pi / 2 - r)  # inside the disk: from its boundary
+
+
+def test_detour_shaping_telescopes():
+    args = _options(detour_weight=2.0, detour_radius=1.5)
+    rng = np.random.default_rng(1)
+    coms = rng.normal(scale=2.0, size=(40, 3, 2, 3))
+    reward, info = _no_game_terms(3)
+    dirs = np.array([1.0, -1.0])
+    total = sum(
+        shaping.dense_reward(args, reward, info, coms[t - 1], coms[t], np.ones((3, 2)), 0.05, dirs=dirs) for t in range(1, 40)
+    )
+    want = 2.0 * (shaping.detour(coms[0], dirs, 1.5) - shaping.detour(coms[-1], dirs, 1.5)) / 0.05
+    np.testing.assert_allclose(total, want, rtol=1e-9, atol=1e-9)
+
+
+def _play(env_id, options, steps, seed=0):
+    """Two arenas of the game, one built with `options` and one without, stepped alike with random
+    actions; yields per step (plain arenas, its step, the state before it, optioned step)."""
+    cls = envs.game_class(env_id)
+    plain, shaped = Arenas(cls(), 3, nthread=1), Arenas(cls(**options), 3, nthread=1)
+    for a in (plain, shaped):
+        a.seed([seed + i for i in range(3)])
+        a.reset()
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        acts = [rng.uniform(-1, 1, (3, d)) for d in plain.act_dims]
+        before = (plain.com.copy(), plain.game.touched.copy() if hasattr(plain.game, "touched") else None)
+        p, s = plain.step(*acts), shaped.step(*acts)
+        yield plain, p, before, s
+        done = np.flatnonzero(p[2] | p[3])
+        for a in (plain, shaped):
+            a.reset(done)
+
+
+@pytest.mark.parametrize(
+    "env_id, options",
+    [
+        (
+            "SumoAnts-v0",
+            dict(ctrl_weight=0.1, survive_weight=0.0, center_weight=0.0, push_weight=0.5, approach_weight=0.5,
+                 approach_until_touch=True, progress_shaping=True, low_penalty=2.0, low_z=0.9, edge_penalty=2.0),
+        ),
+        (
+            "RunToGoalHumans-v0",
+            dict(forward_weight=0.5, goal_distance_weight=0.0, detour_weight=1.0, detour_radius=1.2, touch_penalty=3.0,
+                 upright_weight=2.0, still_weight=0.5, jump_penalty=1.0, jump_z=1.5),
+        ),
+    ],
+)  # fmt: skip
+def test_a_game_built_with_options_reports_their_dense_reward(env_id, options):
+    """Same physics, observations and outcomes as the rules; reward_move is shaping.dense_reward of the rules' step,
+    reward = reward_sparse + reward_move; the rules' terms are unchanged in the info."""
+    o = shaping.GameOptions(**options)
+    changed = 0
+    for plain, (obs, reward, term, trunc, info), (prev_com, touched), (obs2, reward2, term2, trunc2, info2) in _play(
+        env_id, options, 120
+    ):
+        np.testing.assert_array_equal(obs, obs2)
+        np.testing.assert_array_equal(term | trunc, term2 | trunc2)
+        np.testing.assert_array_equal(info["reward_sparse"], info2["reward_sparse"])
+        want = shaping.dense_reward(
+            o,
+            reward,
+            info,
+            prev_com,
+            plain.com,
+            plain.torso_z,
+            plain.physics.dt,
+            touched,
+            getattr(plain.game, "radius", None),
+            plain.game.dirs,
+            plain.contact("agents_touch"),
+            plain.root_xmat[:, :, 8],
+        )
+        np.testing.assert_array_equal(info2["reward_move"], want)
+        np.testing.assert_array_equal(reward2, info2["reward_sparse"] + want)
+        for k in info:
+            if k.startswith("reward_") and k != "reward_move":
+                np.testing.assert_array_equal(info[k], info2[k])
+        changed += not np.allclose(want, info["reward_move"])
+    assert changed > 100  # the options changed the dense reward at (nearly) every step
+
+
+def test_a_game_without_options_is_the_rules():
+    assert envs.game_class("SumoAnts-v0")().options is None
+    for _, (_, reward, _, _, info), _, (_, reward2, _, _, info2) in _play("SumoAnts-v0", {"push_weight": 0.0}, 5):
+        np.testing.assert_array_equal(info["reward_move"], info2["reward_move"])  # push 0: no term, still the rules'
+        np.testing.assert_array_equal(reward, info["reward_sparse"] + info["reward_move"])
+
+
+@pytest.mark.parametrize("view", ["make", "make_vec", "make_single"])
+def test_a_game_refuses_options_it_does_not_have_in_every_view(view):
+    with pytest.raises(
+        ValueError, match=r"push_weight: not options of RunToGoalAnts-v0 \(its options: ctrl_weight, .*touch_penalty\)"
+    ):
+        envs.game_class("RunToGoalAnts-v0")(push_weight=1.0)
+    make = getattr(envs, view)
+    args = ("SumoAnts-v0", 2) if view == "make_vec" else ("SumoAnts-v0",)
+    with pytest.raises(ValueError, match="detour_weight: not options of SumoAnts-v0"):
+        make(*args, game_options={"detour_weight": 1.0})
+    env = make(*args, game_options={"push_weight": 1.0})
+    game = (env.arenas if view == "make" else env.vec.arenas if view == "make_single" else env.arenas).game
+    assert game.options.push_weight == 1.0 and game.options.ctrl_weight == 1.0  # the others stay the rules
+
+
+def test_every_option_has_a_home_and_a_documented_default():
+    """Each option is common or some game's own; docs/arenas.md's table lists each with its default."""
+    owned = {k for g in envs.GAMES.values() for k in g.own_options}
+    assert set(shaping.OPTIONS) == set(shaping.COMMON) | owned
+    doc = open(os.path.join(ROOT, "docs", "arenas.md")).read()
+    for k in shaping.OPTIONS:
+        assert f"| `{k}` | {getattr(shaping.DEFAULTS, k)} |" in doc, k
