@@ -193,6 +193,29 @@ class RunningMeanStd:
         self.mean, self.var, self.count = d["mean"].numpy(), d["var"].numpy(), float(d["count"])
 
 
+class RewardScaler:
+    """Divides rewards by the running std of their discounted return (gymnasium's
+    NormalizeReward), then clips them to +-clip (stable-baselines' VecNormalize)."""
+
+    def __init__(self, num_envs, gamma, clip=10.0):
+        self.rms, self.gamma, self.clip = RunningMeanStd(), gamma, clip
+        self.returns = np.zeros(num_envs)
+
+    def __call__(self, reward, done):
+        """done: where an episode ended (its return starts again from 0)."""
+        self.returns = self.returns * self.gamma + reward
+        self.rms.update(self.returns)
+        self.returns[done] = 0.0
+        return np.clip(reward / np.sqrt(self.rms.var + 1e-8), -self.clip, self.clip)
+
+    def state_dict(self):
+        return {"rms": self.rms.state_dict(), "returns": torch.tensor(self.returns)}
+
+    def load_state_dict(self, d):
+        self.rms.load_state_dict(d["rms"])
+        self.returns = d["returns"].numpy()
+
+
 def compute_gae(rewards, values, dones, next_value, next_done, gamma, gae_lambda):
     """GAE over a (T, N) rollout; dones[t] = 1 where obs[t] starts a new episode. CleanRL's loop, on numpy views
     of the tensors: an op on a row of N costs about a fifth of torch's there, and the result is bitwise the same."""
@@ -460,7 +483,8 @@ if __name__ == "__main__":
     agents = [Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden) for r in range(num_roles)]
     optimizers = [optim.Adam(a.parameters(), lr=args.learning_rate, eps=1e-5) for a in agents]
     obs_rms = [RunningMeanStd((obs_dim,)) for _ in range(num_roles)]
-    ret_rms = [RunningMeanStd(()) for _ in range(num_roles)]
+    # the scripts' reward scaling, unclipped as the shipped victims were trained
+    reward_scalers = [RewardScaler(len(ids), args.gamma, clip=np.inf) for ids in role_ids]
     pools = [[] for _ in range(num_roles)]  # snapshots: Policy state dicts
     global_step, start_iteration = 0, 1
 
@@ -476,7 +500,7 @@ if __name__ == "__main__":
             agents[r].load_state_dict(state["agents"][r])
             optimizers[r].load_state_dict(state["optimizers"][r])
             obs_rms[r].load_state_dict(state["obs_rms"][r])
-            ret_rms[r].load_state_dict(state["ret_rms"][r])
+            reward_scalers[r].rms.load_state_dict(state["ret_rms"][r])
             pools[r] = state["pools"][r]
         global_step, start_iteration = int(state["global_step"]), int(state["iteration"]) + 1
         rng = np.random.default_rng(args.seed + start_iteration)
@@ -509,7 +533,7 @@ if __name__ == "__main__":
             "agents": [a.state_dict() for a in agents],
             "optimizers": [o.state_dict() for o in optimizers],
             "obs_rms": [m.state_dict() for m in obs_rms],
-            "ret_rms": [m.state_dict() for m in ret_rms],
+            "ret_rms": [s.rms.state_dict() for s in reward_scalers],  # the returns start anew on resume
             "pools": pools,
         }
         try:
@@ -547,7 +571,6 @@ if __name__ == "__main__":
         for r, n in enumerate(n_r)
     ]
     raw_obs = [np.zeros((args.num_steps, n, obs_dim)) for n in n_r]
-    returns_acc = [np.zeros(n) for n in n_r]  # discounted return, for reward scaling
 
     # TRY NOT TO MODIFY: start the game
     stop = StopSignal()  # SIGINT / SIGTERM: finish this iteration, save, exit non-zero
@@ -618,10 +641,7 @@ if __name__ == "__main__":
             for r in range(num_roles):
                 ids = role_ids[r]
                 rew = shaped[ids, seat[ids]]
-                returns_acc[r] = returns_acc[r] * args.gamma + rew
-                ret_rms[r].update(returns_acc[r])
-                returns_acc[r][done[ids]] = 0.0
-                rew = torch.tensor(rew / np.sqrt(ret_rms[r].var + 1e-8), dtype=torch.float32)
+                rew = torch.tensor(reward_scalers[r](rew, done[ids]), dtype=torch.float32)
                 trunc = truncated[ids]
                 if trunc.any():  # a time limit is not a terminal state: bootstrap from the final obs
                     x = torch.tensor(obs_rms[r].normalize(learner_obs(obs_all, r)[trunc], 10.0), dtype=torch.float32)

@@ -153,7 +153,7 @@ def test_truncation_bootstrap_equals_reference(script):
 # 2. running statistics
 
 
-@pytest.mark.parametrize("block", ["class RunningMeanStd:", "def compute_gae(", "def value_loss("])
+@pytest.mark.parametrize("block", ["class RunningMeanStd:", "class RewardScaler:", "def compute_gae(", "def value_loss("])
 def test_train_zoo_keeps_the_scripts_shared_functions(block):
     """Each script is self-contained (CleanRL style), so train_zoo.py and adv_retrain.py have their own copies
     of the running statistics, GAE and the value loss: the same text."""
