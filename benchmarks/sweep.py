@@ -31,6 +31,7 @@ import json
 import os
 import re
 import shlex
+import shutil
 import signal
 import socket
 import subprocess
@@ -91,6 +92,12 @@ def parse_args(argv=None):
     )
     p.add_argument("--sweep-dir", default="runs/sweep", help="the folder of the sweep's runs and manifest")
     p.add_argument(
+        "--results-dir",
+        default=None,
+        help="after each run ends, copy what a fresh checkout needs into this folder (to commit): the manifest, "
+        "each run's eval.json, attacker.pt and curves (scalars.csv), and an unfinished run's state.pt",
+    )
+    p.add_argument(
         "--ray-address",
         default=None,
         help="run on Ray: `auto` (the cluster this node belongs to), `<host:port>`, or `local` "
@@ -118,6 +125,10 @@ def parse_args(argv=None):
     if mine:
         p.error(f"--extra {mine[0]}: that is the runner's flag; put it before --extra, which takes the rest of the line")
     args.sweep_dir = os.path.abspath(args.sweep_dir)  # absolute: Ray workers and resumes run from other folders
+    if args.results_dir:
+        args.results_dir = os.path.abspath(args.results_dir)
+        if args.results_dir == args.sweep_dir:
+            p.error("--results-dir must differ from --sweep-dir")
     return args
 
 
@@ -362,6 +373,41 @@ def end_entry(entry, returncode, wall, extra=None):
     return status
 
 
+# Of a run, what --results-dir keeps: its evaluation, its final attacker and its curves; the
+# state that resumes it only while it is unfinished (event files and logs stay in the sweep).
+PUBLISHED = ("eval.json", "attacker.pt", "scalars.csv")
+
+
+def copy_atomic(src, dst):
+    tmp = dst + f".tmp{os.getpid()}"
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+
+
+def publish(args, manifest, name):
+    """Copy run `name`'s small results and the manifest into --results-dir (when given), so that a
+    fresh checkout of the committed folder resumes the sweep: `cp -r <results-dir>/. <sweep-dir>/`."""
+    if not args.results_dir:
+        return
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import report  # numpy and tensorboard's reader, which the runner itself does not need
+
+    entry = manifest.runs[name]
+    run_dir, out = entry["run_dir"], os.path.join(args.results_dir, name)
+    os.makedirs(out, exist_ok=True)
+    if glob.glob(os.path.join(run_dir, EVENTS)):
+        report.export_scalars(run_dir)  # the events' curves, after the saved ones of a resumed run
+    for f in PUBLISHED + ("state.pt",):
+        src, dst = os.path.join(run_dir, f), os.path.join(out, f)
+        if f == "state.pt" and entry["status"] == "finished":
+            if os.path.exists(dst):
+                os.remove(dst)  # a finished run needs no resume
+        elif os.path.exists(src):
+            copy_atomic(src, dst)
+    os.makedirs(args.results_dir, exist_ok=True)
+    copy_atomic(manifest.path, os.path.join(args.results_dir, "manifest.json"))
+
+
 def prepare(args, manifest):
     """[(name, env_id, script, seed, run_dir, action, command)] of the runs to launch; records
     the finished ones that the manifest does not know yet (made by hand, or a lost manifest)."""
@@ -369,6 +415,8 @@ def prepare(args, manifest):
     for name, env_id, script, seed in grid(args):
         run_dir = os.path.join(args.sweep_dir, name)
         entry = manifest.runs.get(name)
+        if entry:  # where the run is now: a sweep folder copied elsewhere (a fresh checkout) keeps the old paths
+            entry.update(run_dir=run_dir, log=os.path.join(run_dir, LOG))
         if entry and still_running(entry):
             print(f"{name}: still running (pid {entry['pid']}), left alone", flush=True)
             continue
@@ -430,6 +478,7 @@ def run_local(args, manifest, todo, stop):
             log.close()
             status = end_entry(entry, p.returncode, time.time() - t0)
             manifest.write()
+            publish(args, manifest, name)
             print(f"{name}: {status} (exit {p.returncode}, step {entry['steps']}, {entry['wall_time_s']:.0f} s)", flush=True)
         if queue or running:
             time.sleep(args.poll)
@@ -535,6 +584,7 @@ def run_ray(args, manifest, todo, stop):
                 if "command" in r:
                     entry["command"] = entry["attempts"][-1]["command"] = shlex.join(r["command"])
                 status = end_entry(entry, r["returncode"], r["wall"], extra)
+                publish(args, manifest, name)
                 print(
                     f"{name}: {status} (exit {r['returncode']}, step {entry['steps']}, {entry['wall_time_s']:.0f} s)",
                     flush=True,

@@ -6,6 +6,7 @@ import importlib.util
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -249,6 +250,41 @@ def test_stopped_runs_are_marked_interrupted_and_resumed(tmp_path):
         # the resumed run goes on from its saved iteration (the one it stopped after)
         resumed = iters(logs[seed - 1].read_text().split("# sweep ")[-1])
         assert resumed[0][0] == stopped[seed][0] + 1 and resumed[-1] == (total // 512, total)
+
+
+def test_results_dir_holds_what_a_fresh_checkout_needs_to_resume_and_finish(tmp_path):
+    """--results-dir after each run's end: an interrupted run's state.pt, curves and the manifest;
+    copied into an empty sweep folder (a fresh checkout), the sweep resumes there and finishes,
+    and the finished run's state.pt leaves the results."""
+    total, sweep_dir, results = 10240, tmp_path / "sweep", tmp_path / "results"
+    cmd = sweep_cmd(sweep_dir, "--results-dir", str(results), seeds=("1",), total=total)
+    runner = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        log = sweep_dir / name(1) / "train.log"
+        assert wait_for(lambda: log.exists() and len(iters(log.read_text())) >= 2), "no iteration logged"
+        runner.send_signal(signal.SIGTERM)
+        out, _ = runner.communicate(timeout=120)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+    assert runner.returncode == 143, out[-3000:]
+    kept = results / name(1)
+    assert (kept / "state.pt").exists() and not (kept / "eval.json").exists()
+    assert manifest(results)[name(1)]["status"] == "interrupted"
+    stopped = manifest(results)[name(1)]["steps"]
+    assert 0 < stopped < total
+    fresh = tmp_path / "fresh"
+    shutil.copytree(results, fresh)  # cp -r results/. fresh/: no event files, no log
+    p = sweep(fresh, "--results-dir", str(results), seeds=("1",), total=total)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert ": resume (pid" in p.stdout
+    e = manifest(results)[name(1)]
+    assert (e["status"], e["steps"]) == ("finished", total) and [a["status"] for a in e["attempts"]] == [
+        "interrupted",
+        "finished",
+    ]
+    assert {f.name for f in kept.iterdir()} == {"eval.json", "attacker.pt", "scalars.csv"}  # state.pt gone
+    assert json.loads((kept / "eval.json").read_text()) == json.loads((fresh / name(1) / "eval.json").read_text())
 
 
 # ---------------------------------------------------------------------------------------------
