@@ -128,6 +128,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """the target KL divergence threshold"""
     hidden: tuple[int, ...] = (64, 64)
     """hidden layer widths of actor and critic (tanh MLPs)"""
+    tanh_mean: bool = False
+    """squash the actor's mean into the action bound (bound * tanh), so that it cannot drift past the env's clipping"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     physics_threads: int = 1
@@ -246,17 +248,20 @@ def value_loss(newvalue, b_values, b_returns, clip_coef, clip_vloss):
 
 
 class Agent(nn.Module):
-    def __init__(self, obs_dim, act_dim, hidden):
+    def __init__(self, obs_dim, act_dim, hidden, mean_bound=None):
         super().__init__()
         self.critic = mlp([obs_dim, *hidden, 1], out_std=1.0)
         self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
         self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+        self.mean_bound = mean_bound  # --tanh-mean: the mean is mean_bound * tanh(actor_mean(x))
 
     def get_value(self, x):
         return self.critic(x)
 
     def get_action_and_value(self, x, action=None):
         action_mean = self.actor_mean(x)
+        if self.mean_bound is not None:
+            action_mean = self.mean_bound * torch.tanh(action_mean)
         probs = Normal(action_mean, self.actor_logstd.expand_as(action_mean).exp())
         if action is None:
             action = probs.sample()
@@ -289,7 +294,7 @@ def as_flags(names):
     return ", ".join("--" + k.replace("_", "-") for k in names)
 
 
-def init_policy(path, env_id, seat, act_dim, hidden) -> Policy:
+def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> Policy:
     """The checkpoint at `path`, as a policy for `seat` of env_id: of this game and seat, or of
     a game with the same observation layout (`Game.obs_layout`) and the same seat, or of a
     symmetric such game's seat agent0 for seat 1, mirrored (envs.symmetry.fold_mirror).
@@ -301,6 +306,9 @@ def init_policy(path, env_id, seat, act_dim, hidden) -> Policy:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observations are not laid out as {env_id}'s")
     if list(policy.hidden) != list(hidden):
         raise CheckpointError(f"{path!r} has hidden layers {policy.hidden}, but --hidden is {list(hidden)}")
+    if (policy.mean_bound is not None) != tanh_mean:
+        squashed = "a squashed mean (--tanh-mean)" if policy.mean_bound is not None else "no squashed mean"
+        raise CheckpointError(f"{path!r} has {squashed}, but --tanh-mean is {'on' if tanh_mean else 'off'}")
     if meta["seat"] == f"agent{seat}":
         return policy
     if is_symmetric(meta["env_id"]) and meta["seat"] == "agent0" and seat == 1:
@@ -410,7 +418,7 @@ if __name__ == "__main__":
             try:
                 if path != "-":
                     start_policies[r] = init_policy(
-                        path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden
+                        path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden, args.tanh_mean
                     )
             except (CheckpointError, OSError) as e:
                 raise SystemExit(f"error: --init-policies {path}: {str(e).splitlines()[0]}")
@@ -480,7 +488,9 @@ if __name__ == "__main__":
 
     obs_dim, act_dims = game.obs_dim, arenas.act_dims
     role_ids = [np.flatnonzero(role == r) for r in range(num_roles)]
-    agents = [Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden) for r in range(num_roles)]
+    # --tanh-mean: each role's mean squashed into its seat's action bound
+    mean_bounds = [arenas.action_bounds[0 if symmetric else r] if args.tanh_mean else None for r in range(num_roles)]
+    agents = [Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r]) for r in range(num_roles)]
     optimizers = [optim.Adam(a.parameters(), lr=args.learning_rate, eps=1e-5) for a in agents]
     obs_rms = [RunningMeanStd((obs_dim,)) for _ in range(num_roles)]
     # the scripts' reward scaling, unclipped as the shipped victims were trained
@@ -519,7 +529,7 @@ if __name__ == "__main__":
         if not pools[r] or rng.random() < args.fixed_opponent_prob:
             return args.fixed_opponents[rng.integers(len(args.fixed_opponents))]
         recent = pools[r][int(len(pools[r]) * (1 - args.recent_frac)) :]
-        policy = Policy(obs_dim, act_dims[0 if symmetric else r], args.hidden)
+        policy = Policy(obs_dim, act_dims[0 if symmetric else r], args.hidden, mean_bound=mean_bounds[r])
         policy.load_state_dict(recent[rng.integers(len(recent))])
         return policy
 

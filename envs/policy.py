@@ -12,6 +12,7 @@ A checkpoint is one `torch.save`d dict, loadable with `torch.load(weights_only=T
 | `hidden` | list[int] | hidden layer widths of the actor MLP (tanh) |
 | `action_bound` | float | actions are clipped to +-bound by the env |
 | `obs_clip` | float | normalised observations are clipped to +-obs_clip |
+| `mean_bound` | float | optional: the mean action is mean_bound * tanh(MLP output) (absent: the MLP output) |
 | `state_dict` | dict | `actor_mean.*`, `actor_logstd`, `obs_mean`, `obs_var` tensors |
 | `training` | dict | how it was made: script, command, seed, steps, wall time, ... |
 
@@ -58,11 +59,13 @@ def mlp(sizes: list[int], out_std: float) -> nn.Sequential:
 
 
 class Policy(nn.Module):
-    """Gaussian policy: normalise obs with frozen statistics, tanh MLP mean, state-free log-std."""
+    """Gaussian policy: normalise obs with frozen statistics, tanh MLP mean, state-free log-std.
+    With `mean_bound`, the mean is squashed into +-mean_bound (mean_bound * tanh)."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), obs_clip: float = 10.0):
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), obs_clip: float = 10.0, mean_bound: float | None = None):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden, self.obs_clip = obs_dim, act_dim, list(hidden), obs_clip
+        self.mean_bound = mean_bound
         self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
         self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
         self.register_buffer("obs_mean", torch.zeros(obs_dim))
@@ -72,7 +75,8 @@ class Policy(nn.Module):
         return torch.clamp((obs - self.obs_mean) / torch.sqrt(self.obs_var + 1e-8), -self.obs_clip, self.obs_clip)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.actor_mean(self.normalize(obs))
+        mean = self.actor_mean(self.normalize(obs))
+        return mean if self.mean_bound is None else self.mean_bound * torch.tanh(mean)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = True, generator=None) -> np.ndarray:
@@ -104,6 +108,7 @@ class NumpyActor:
         self.perm = perm
         self.sign = None if sign is None else np.asarray(sign, dtype=np.float32)
         self.layers = [(copy(m.weight).T, copy(m.bias)) for m in policy.actor_mean if isinstance(m, nn.Linear)]
+        self.mean_bound = None if policy.mean_bound is None else np.float32(policy.mean_bound)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=np.float32)
@@ -115,14 +120,16 @@ class NumpyActor:
             x = x @ w + b
             if i < len(self.layers) - 1:
                 np.tanh(x, out=x)
+        if self.mean_bound is not None:
+            x = self.mean_bound * np.tanh(x)
         return x
 
 
 def export_policy(agent: torch.nn.Module, obs_rms, hidden) -> Policy:
     """A trained agent's actor (`actor_mean.*`, `actor_logstd`) with its observation statistics
     (`obs_rms.mean`, `obs_rms.var`), frozen, as a Policy for `save_policy`: what the attack
-    scripts, adv_retrain.py and train_zoo.py save."""
-    policy = Policy(obs_rms.mean.shape[0], agent.actor_logstd.shape[1], hidden)
+    scripts, adv_retrain.py and train_zoo.py save; an agent's `mean_bound` (train_zoo.py --tanh-mean) goes with it."""
+    policy = Policy(obs_rms.mean.shape[0], agent.actor_logstd.shape[1], hidden, mean_bound=getattr(agent, "mean_bound", None))
     sd = {k: v for k, v in agent.state_dict().items() if k.startswith("actor")}
     sd["obs_mean"] = torch.tensor(obs_rms.mean, dtype=torch.float32)
     sd["obs_var"] = torch.tensor(obs_rms.var, dtype=torch.float32)
@@ -147,6 +154,8 @@ def save_policy(
         "state_dict": {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()},
         "training": dict(training or {}),
     }
+    if policy.mean_bound is not None:  # only then: the other checkpoints stay as they were
+        ckpt["mean_bound"] = float(policy.mean_bound)
     atomic_save(ckpt, path)
 
 
@@ -255,7 +264,7 @@ def load_policy(
     for key, want in (("env_id", env_id), ("seat", seat), ("obs_dim", obs_dim), ("act_dim", act_dim)):
         if want is not None and ckpt[key] != want:
             raise CheckpointError(f"{path!r} was made for {key} {ckpt[key]!r}, but {want!r} is needed here")
-    policy = Policy(ckpt["obs_dim"], ckpt["act_dim"], ckpt["hidden"], ckpt["obs_clip"])
+    policy = Policy(ckpt["obs_dim"], ckpt["act_dim"], ckpt["hidden"], ckpt["obs_clip"], ckpt.get("mean_bound"))
     try:
         policy.load_state_dict(ckpt["state_dict"])
     except RuntimeError as e:

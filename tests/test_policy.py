@@ -510,3 +510,23 @@ def test_zoo_id_of_the_other_seat_in_a_symmetric_game(tmp_path, monkeypatch):
     write(tmp_path / "KickAndDefend-v0", "KickAndDefend-v0", seat="agent0", name="agent0_1.pt")
     with pytest.raises(CheckpointError):  # asymmetric: another role, not a mirror
         envs.zoo.zoo_path("KickAndDefend-v0", 1, "1")
+
+
+def test_a_squashed_mean_stays_in_its_bound_round_trips_and_plays_the_same_in_numpy(tmp_path):
+    """mean_bound (train_zoo --tanh-mean): the mean is bound * tanh(MLP); saved and loaded with the
+    checkpoint, played alike by the numpy fast path; a checkpoint without it has no such key."""
+    pol = random_policy(380, 17, seed=4)
+    squashed = Policy(380, 17, (32, 16), obs_clip=5.0, mean_bound=0.4)
+    squashed.load_state_dict(pol.state_dict())
+    obs = random_obs("RunToGoalHumans-v0", n=64) * 10
+    raw, a = pol.act(obs), squashed.act(obs)
+    assert np.abs(raw).max() > 1.0 and np.abs(a).max() <= 0.4  # the MLP goes far past the bound; the mean does not
+    np.testing.assert_allclose(a, 0.4 * np.tanh(raw), rtol=1e-5, atol=1e-6)
+    path = str(tmp_path / "s.pt")
+    save_policy(path, squashed, env_id="RunToGoalHumans-v0", seat="agent0", action_bound=0.4)
+    loaded, meta = load_policy(path)
+    assert loaded.mean_bound == 0.4 and meta["mean_bound"] == 0.4
+    np.testing.assert_array_equal(loaded.act(obs), a)
+    np.testing.assert_allclose(NumpyActor(loaded)(obs), a, rtol=1e-5, atol=1e-6)
+    plain, _ = write(tmp_path, "RunToGoalHumans-v0")
+    assert "mean_bound" not in torch.load(plain, weights_only=True) and load_policy(plain)[0].mean_bound is None

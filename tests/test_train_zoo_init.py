@@ -120,3 +120,23 @@ def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rt
         err = (p.stdout + p.stderr).strip()
         assert p.returncode != 0 and err.startswith("error: --init-policies") and message in err, err[-1000:]
         assert not (tmp_path / "bad").exists()
+
+
+def test_tanh_mean_squashes_both_roles_into_their_bound_and_refuses_a_plain_start(rtg_runner, tmp_path):
+    """--tanh-mean: the saved policies carry mean_bound (the humanoid's 0.4) and act within it;
+    starting such a run from a policy without a squashed mean is refused."""
+    common = ["--env-id", "YouShallNotPassHumans-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
+    common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN), "--tanh-mean"]
+    p = run_script("train_zoo", *common, "--run-dir", str(tmp_path / "t"))
+    assert p.returncode == 0, p.stderr[-2000:]
+    for seat in (0, 1):
+        policy, meta = envs.policy.load_policy(str(tmp_path / "t" / f"policy_agent{seat}.pt"))
+        assert meta["mean_bound"] == 0.4
+        with torch.no_grad():  # weights pushed far out: the MLP's output leaves the bound, the mean does not
+            policy.actor_mean[-1].weight.mul_(1e4)
+        a = policy.act(seat_obs("YouShallNotPassHumans-v0", seat))
+        assert 0.39 < np.abs(a).max() <= np.float32(0.4)  # within float32 rounding
+    p = run_script("train_zoo", *common, "--init-policies", rtg_runner, "-", "--run-dir", str(tmp_path / "bad"))
+    err = (p.stdout + p.stderr).strip()
+    assert p.returncode != 0 and "has no squashed mean, but --tanh-mean is on" in err, err[-1000:]
+    assert not (tmp_path / "bad").exists()
