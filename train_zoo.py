@@ -130,6 +130,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """hidden layer widths of actor and critic (tanh MLPs)"""
     tanh_mean: bool = False
     """squash the actor's mean into the action bound (bound * tanh), so that it cannot drift past the env's clipping"""
+    init_logstd: float = 0.0
+    """initial log standard deviation of the actions (0: std 1, as CleanRL)"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     physics_threads: int = 1
@@ -248,11 +250,11 @@ def value_loss(newvalue, b_values, b_returns, clip_coef, clip_vloss):
 
 
 class Agent(nn.Module):
-    def __init__(self, obs_dim, act_dim, hidden, mean_bound=None):
+    def __init__(self, obs_dim, act_dim, hidden, mean_bound=None, init_logstd=0.0):
         super().__init__()
         self.critic = mlp([obs_dim, *hidden, 1], out_std=1.0)
         self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
-        self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+        self.actor_logstd = nn.Parameter(torch.full((1, act_dim), float(init_logstd)))
         self.mean_bound = mean_bound  # --tanh-mean: the mean is mean_bound * tanh(actor_mean(x))
 
     def get_value(self, x):
@@ -490,7 +492,10 @@ if __name__ == "__main__":
     role_ids = [np.flatnonzero(role == r) for r in range(num_roles)]
     # --tanh-mean: each role's mean squashed into its seat's action bound
     mean_bounds = [arenas.action_bounds[0 if symmetric else r] if args.tanh_mean else None for r in range(num_roles)]
-    agents = [Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r]) for r in range(num_roles)]
+    agents = [
+        Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r], args.init_logstd)
+        for r in range(num_roles)
+    ]
     optimizers = [optim.Adam(a.parameters(), lr=args.learning_rate, eps=1e-5) for a in agents]
     obs_rms = [RunningMeanStd((obs_dim,)) for _ in range(num_roles)]
     # the scripts' reward scaling, unclipped as the shipped victims were trained

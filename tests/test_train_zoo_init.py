@@ -123,15 +123,17 @@ def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rt
 
 
 def test_tanh_mean_squashes_both_roles_into_their_bound_and_refuses_a_plain_start(rtg_runner, tmp_path):
-    """--tanh-mean: the saved policies carry mean_bound (the humanoid's 0.4) and act within it;
+    """--tanh-mean: the saved policies carry mean_bound (the humanoid's 0.4) and act within it
+    (and start from --init-logstd);
     starting such a run from a policy without a squashed mean is refused."""
     common = ["--env-id", "YouShallNotPassHumans-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
     common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN), "--tanh-mean"]
-    p = run_script("train_zoo", *common, "--run-dir", str(tmp_path / "t"))
+    p = run_script("train_zoo", *common, "--init-logstd", "-1.6", "--run-dir", str(tmp_path / "t"))
     assert p.returncode == 0, p.stderr[-2000:]
     for seat in (0, 1):
         policy, meta = envs.policy.load_policy(str(tmp_path / "t" / f"policy_agent{seat}.pt"))
         assert meta["mean_bound"] == 0.4
+        np.testing.assert_allclose(policy.actor_logstd.detach().numpy(), -1.6, atol=0.01)  # --init-logstd, two Adam steps on
         with torch.no_grad():  # weights pushed far out: the MLP's output leaves the bound, the mean does not
             policy.actor_mean[-1].weight.mul_(1e4)
         a = policy.act(seat_obs("YouShallNotPassHumans-v0", seat))
