@@ -202,7 +202,7 @@ class Arenas:
             np.minimum(np.maximum(a, -bound, out=ctrl), bound, out=ctrl)  # clip into the controls
         prev_com = self.com.copy()
         prev_obs = self.obs.copy()
-        o = self.game.options
+        o = getattr(self.game, "options", None)  # a game subclass whose __init__ skipped Game.__init__ has none
         touched = self.game.touched.copy() if o is not None and o.approach_until_touch else None  # before this step
         failed = None
         try:
