@@ -51,6 +51,7 @@ RESUMABLE = (
     "physics_threads",
     # the game options (envs/shaping.py: reward shaping) and training rules
     *OPTIONS,
+    "target_kl",  # a later phase may stop PPO's epochs early where a policy's updates overshoot
     "sparse_scale",
     "loss_scale",
     "timeout_sparse",
