@@ -51,7 +51,9 @@ RESUMABLE = (
     "physics_threads",
     # the game options (envs/shaping.py: reward shaping) and training rules
     *OPTIONS,
-    "target_kl",  # a later phase may stop PPO's epochs early where a policy's updates overshoot
+    # a later phase may slow PPO's updates where they overshoot: stop its epochs early, lower its rate
+    "target_kl",
+    "learning_rate",
     "sparse_scale",
     "loss_scale",
     "timeout_sparse",

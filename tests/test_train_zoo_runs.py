@@ -96,6 +96,8 @@ def test_resume_takes_the_saved_settings_and_a_new_phase_s_shaping(finished_run,
         "zero",
         "--target-kl",
         "0.02",
+        "--learning-rate",
+        "1e-4",
         "--total-timesteps",
         "1536",
     )
@@ -104,7 +106,8 @@ def test_resume_takes_the_saved_settings_and_a_new_phase_s_shaping(finished_run,
     assert " c 0.20 " in p.stdout  # the dense floor holds c up
     a = state(run_dir / "state.pt")["args"]
     assert (a["num_envs"], a["num_steps"], a["update_epochs"], a["env_id"]) == (4, 128, 1, "RunToGoalAnts-v0")
-    assert (a["dense_floor"], a["low_z"], tuple(a["fixed_opponents"]), a["target_kl"]) == (0.2, 0.32, ("zero",), 0.02)
+    assert (a["dense_floor"], a["low_z"], tuple(a["fixed_opponents"])) == (0.2, 0.32, ("zero",))
+    assert (a["target_kl"], a["learning_rate"]) == (0.02, 1e-4)
 
 
 def manifest_phases():
