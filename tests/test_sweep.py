@@ -88,6 +88,21 @@ def wait_for(cond, timeout=120):
     return False
 
 
+def stop_runner(cmd, ready, before_stop=lambda: None):
+    """Start the runner `cmd`, wait until ready() (its runs have logged), call before_stop(), then
+    SIGTERM the runner and wait for it: (return code, its output)."""
+    runner = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert wait_for(ready), "no iteration logged"
+        before_stop()
+        runner.send_signal(signal.SIGTERM)
+        out, _ = runner.communicate(timeout=120)
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+    return runner.returncode, out
+
+
 # ---------------------------------------------------------------------------------------------
 # the runner's plan, without running anything
 
@@ -215,21 +230,16 @@ def test_stopped_runs_are_marked_interrupted_and_resumed(tmp_path):
     it forwards to seed 2's run): both save state.pt and exit 143, the manifest says
     interrupted; the next invocation resumes both from their state and finishes them."""
     total = 10240  # 20 iterations: time to stop the runs mid-way
-    runner = subprocess.Popen(
-        sweep_cmd(tmp_path, total=total), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    try:
-        logs = [tmp_path / name(s) / "train.log" for s in (1, 2)]
-        assert wait_for(lambda: all(f.exists() and iters(f.read_text()) for f in logs)), "no iteration logged"
-        pid = manifest(tmp_path)[name(1)]["pid"]
-        os.kill(pid, signal.SIGTERM)
+    logs = [tmp_path / name(s) / "train.log" for s in (1, 2)]
+
+    def stop_seed_1():
+        os.kill(manifest(tmp_path)[name(1)]["pid"], signal.SIGTERM)
         assert wait_for(lambda: manifest(tmp_path)[name(1)]["status"] != "running", timeout=60)
-        runner.send_signal(signal.SIGTERM)
-        out, _ = runner.communicate(timeout=120)
-    finally:
-        if runner.poll() is None:
-            runner.kill()
-    assert runner.returncode == 143, out[-3000:]
+
+    returncode, out = stop_runner(
+        sweep_cmd(tmp_path, total=total), lambda: all(f.exists() and iters(f.read_text()) for f in logs), stop_seed_1
+    )
+    assert returncode == 143, out[-3000:]
     runs = manifest(tmp_path)
     stopped = {}
     for seed in (1, 2):
@@ -258,16 +268,9 @@ def test_results_dir_holds_what_a_fresh_checkout_needs_to_resume_and_finish(tmp_
     and the finished run's state.pt leaves the results."""
     total, sweep_dir, results = 10240, tmp_path / "sweep", tmp_path / "results"
     cmd = sweep_cmd(sweep_dir, "--results-dir", str(results), seeds=("1",), total=total)
-    runner = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        log = sweep_dir / name(1) / "train.log"
-        assert wait_for(lambda: log.exists() and len(iters(log.read_text())) >= 2), "no iteration logged"
-        runner.send_signal(signal.SIGTERM)
-        out, _ = runner.communicate(timeout=120)
-    finally:
-        if runner.poll() is None:
-            runner.kill()
-    assert runner.returncode == 143, out[-3000:]
+    log = sweep_dir / name(1) / "train.log"
+    returncode, out = stop_runner(cmd, lambda: log.exists() and len(iters(log.read_text())) >= 2)
+    assert returncode == 143, out[-3000:]
     kept = results / name(1)
     assert (kept / "state.pt").exists() and not (kept / "eval.json").exists()
     assert manifest(results)[name(1)]["status"] == "interrupted"
