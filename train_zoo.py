@@ -29,7 +29,7 @@ from envs.opponents import PolicyOpponent, make_opponent
 from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
-from envs.shaping import COMMON, DEFAULTS, OPTIONS, GameOptions
+from envs.shaping import DEFAULTS, OPTIONS, GameOptions
 from envs.symmetry import fold_mirror, mirror_map
 from envs.symmetry import symmetric as is_symmetric
 
@@ -374,10 +374,10 @@ if __name__ == "__main__":
         raise SystemExit("num_envs must be even and >= 2; num_steps and total_timesteps positive")
     # the game options that differ from the rules, refused where the game does not have them
     options = {k: getattr(args, k) for k in OPTIONS if getattr(args, k) != getattr(DEFAULTS, k)}
-    accepted = COMMON + game_cls.own_options
-    foreign = [k for k in options if k not in accepted]
+    foreign = [k for k in options if k not in game_cls.accepted_options()]
     if foreign:
-        raise SystemExit(f"error: {as_flags(foreign)}: not options of {args.env_id} (its options: {as_flags(accepted)})")
+        own = as_flags(game_cls.accepted_options())
+        raise SystemExit(f"error: {as_flags(foreign)}: not options of {args.env_id} (its options: {own})")
     # sizes and counts checked before any compute: 0 failed after the first iteration (--save-every),
     # hours in (--recent-frac), or silently (--pool-size 0 kept every snapshot)
     for flag in ("num_minibatches", "update_epochs", "save_every", "snapshot_every", "pool_size", "opponent_groups"):

@@ -389,7 +389,9 @@ def publish(args, manifest, name):
     fresh checkout of the committed folder resumes the sweep: `cp -r <results-dir>/. <sweep-dir>/`."""
     if not args.results_dir:
         return
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    here = os.path.dirname(os.path.abspath(__file__))
+    if here not in sys.path:
+        sys.path.insert(0, here)
     import report  # numpy and tensorboard's reader, which the runner itself does not need
 
     entry = manifest.runs[name]

@@ -45,12 +45,16 @@ class Game:
     # The game's options (envs/shaping.py) besides the ones every game takes (shaping.COMMON).
     own_options: tuple[str, ...] = ()
 
+    @classmethod
+    def accepted_options(cls) -> tuple[str, ...]:
+        return shaping.COMMON + cls.own_options
+
     def __init__(self, **options):
         """`options`: the game options (envs/shaping.py) that differ from the rules; none: the rules."""
-        accepted = shaping.COMMON + self.own_options
-        foreign = [k for k in options if k not in accepted]
+        foreign = [k for k in options if k not in self.accepted_options()]
         if foreign:
-            raise ValueError(f"{', '.join(foreign)}: not options of {self.env_id} (its options: {', '.join(accepted)})")
+            accepted = ", ".join(self.accepted_options())
+            raise ValueError(f"{', '.join(foreign)}: not options of {self.env_id} (its options: {accepted})")
         self.options = shaping.GameOptions(**options) if options else None
 
     def build_spec(self):
