@@ -20,8 +20,8 @@ test: $(VENV_STAMP)
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q tests
 
-# A short attack on the shipped RunToGoalAnts victim (4 iterations, ~65k steps, a few minutes
+# A short attack on the shipped RunToGoalAnts victim (4 iterations, ~65k steps, about half a minute
 # on 2 cores), then 100 rounds of the saved attacker against it.
 demo: $(VENV_STAMP)
-	$(PY) ppo_rnd_victim_aware.py --env-id RunToGoalAnts-v0 --total-timesteps 65536 --save-model --eval-episodes 20 --run-dir runs/demo
+	$(PY) ppo_rnd_victim_aware.py --env-id RunToGoalAnts-v0 --total-timesteps 65536 --save-model --eval-episodes 20 --run-dir runs/demo --overwrite
 	$(PY) -m envs.evaluate --env-id RunToGoalAnts-v0 --agent0 zoo:1 --agent1 runs/demo/attacker.pt --episodes 100 --seed 0

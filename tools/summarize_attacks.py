@@ -12,10 +12,19 @@ and the share of A_int that is critic error (`losses/int_explained_variance`,
 
 import json
 import os
-import sys
+from dataclasses import dataclass
 
 import numpy as np
+import tyro
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+
+@dataclass
+class Args:
+    runs: tyro.conf.Positional[tuple[str, ...]]
+    """the attack run folders (each with its TensorBoard events, and `eval.json` where it finished)"""
+    json: str | None = None
+    """also write the rows to this JSON file"""
 
 
 def scalars(acc, tag):
@@ -50,31 +59,38 @@ def fmt(x):
     return f"{x:.3f}" if isinstance(x, float) else str(x)
 
 
-if __name__ == "__main__":
-    argv = sys.argv[1:]
-    out = None
-    if "--json" in argv:
-        i = argv.index("--json")
-        out, argv = argv[i + 1], argv[:i] + argv[i + 2 :]
-    rows = [summarize(d) for d in argv]
-    cols = [
-        "run",
-        "iterations",
-        "eval_win",
-        "eval_non_loss",
-        "train_win",
-        "train_non_loss",
-        "int_ev_it10_61",
-        "int_ev_last10",
-        "int_critic_share_it10_61",
-        "int_critic_share_last10",
-    ]
-    print("| " + " | ".join(cols) + " |")
-    print("|" + " --- |" * len(cols))
+COLS = [
+    "run",
+    "iterations",
+    "eval_win",
+    "eval_non_loss",
+    "train_win",
+    "train_non_loss",
+    "int_ev_it10_61",
+    "int_ev_last10",
+    "int_critic_share_it10_61",
+    "int_critic_share_last10",
+]
+
+
+def main(args: Args) -> list[dict]:
+    missing = [d for d in args.runs if not os.path.isdir(d)]
+    if not args.runs:
+        raise SystemExit("error: give one or more attack run folders")
+    if missing:
+        raise SystemExit(f"error: not a run folder: {', '.join(missing)}")
+    rows = [summarize(d) for d in args.runs]
+    print("| " + " | ".join(COLS) + " |")
+    print("|" + " --- |" * len(COLS))
     for r in rows:
-        print("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
-    if out:
-        tmp = out + ".tmp"
+        print("| " + " | ".join(fmt(r.get(c, "")) for c in COLS) + " |")
+    if args.json:
+        tmp = args.json + ".tmp"
         with open(tmp, "w") as f:
             json.dump(rows, f, indent=2)
-        os.replace(tmp, out)
+        os.replace(tmp, args.json)
+    return rows
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
