@@ -13,7 +13,10 @@ Reads the run folders `<env>__<script stem>__<seed>` (TensorBoard event files, a
   interquartile mean with a stratified-bootstrap interval), the probability of improvement of
   `--reference` over each other method, and the paper's statistic, the maximum over training
   of the EMA-smoothed training win rate; the same aggregated over the games (seeds stratified
-  by game).
+  by game);
+* with `--defence-tables`, `defences.md` (and report.json's `defences`): the tables of
+  `tools/defence_tables.py --json` (the defence study, docs/defences.md), the victims' win and
+  non-loss rates per opponent, each under the file it came from.
 
 `--export-csv` instead writes each run's curves to its `scalars.csv` (what a results folder
 keeps of a run, its event files not committed) and stops.
@@ -71,6 +74,13 @@ def parse_args(argv=None):
         "--include-unfinished",
         action="store_true",
         help="also draw the curves of runs without eval.json (the table has only finished runs)",
+    )
+    p.add_argument(
+        "--defence-tables",
+        nargs="+",
+        default=[],
+        metavar="JSON",
+        help="tables of tools/defence_tables.py (its --json) to gather into the report: defences.md and report.json",
     )
     p.add_argument("--no-plots", action="store_true", help="write only the table")
     p.add_argument(
@@ -386,6 +396,32 @@ def markdown(report, args):
     return "\n".join(lines)
 
 
+def read_defence_tables(paths):
+    """[(path, table)] of tools/defence_tables.py's JSON files, each checked to be one."""
+    tables = []
+    for path in paths:
+        try:
+            with open(path) as f:
+                t = json.load(f)
+        except (OSError, ValueError) as e:
+            raise SystemExit(f"error: --defence-tables {path}: {e}")
+        if not isinstance(t, dict) or not {"env_id", "columns", "opponents", "results", "episodes"} <= t.keys():
+            raise SystemExit(f"error: --defence-tables {path}: not a table of tools/defence_tables.py --json")
+        tables.append((path, t))
+    return tables
+
+
+def defence_markdown(tables):
+    """The defence tables, each as tools/defence_tables.py writes it (win and non-loss rates), under its source."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools"))
+    from defence_tables import format_markdown
+
+    lines = ["# Defence tables", ""]
+    for path, t in tables:
+        lines += [f"## {t['env_id']}: `{path}`", "", format_markdown(t, metrics=("win", "non_loss")), ""]
+    return "\n".join(lines)
+
+
 def plot(game, runs, args, rng):
     """<out-dir>/<game>.png and .svg: the two training rates of each method, smoothed, mean and band over seeds."""
     try:
@@ -412,8 +448,9 @@ def plot(game, runs, args, rng):
     fig.text(0.01, 0.01, f"EMA {args.smoothing}, mean over seeds, {args.confidence:.0%} bootstrap band over seeds", fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     paths = [os.path.join(args.out_dir, f"{game}.{ext}") for ext in ("png", "svg")]
-    for path in paths:
-        fig.savefig(path, dpi=120)
+    for path in paths:  # no date and fixed ids in the SVG: a rerun on the same runs writes the same bytes
+        with matplotlib.rc_context({"svg.hashsalt": "report"}):
+            fig.savefig(path, dpi=120, metadata={"Date": None})
     plt.close(fig)
     return paths
 
@@ -421,6 +458,7 @@ def plot(game, runs, args, rng):
 def main(argv=None):
     args = parse_args(argv)
     runs = find_runs(args.sweep_dir)
+    defences = read_defence_tables(args.defence_tables)  # checked before anything is written
     if not runs:
         raise SystemExit(f"error: no run folders <env>__<method>__<seed> in {args.sweep_dir}")
     if args.export_csv:
@@ -444,12 +482,18 @@ def main(argv=None):
         for game in sorted({r["env_id"] for r in drawn}):
             paths = plot(game, [r for r in drawn if r["env_id"] == game], args, rng)
             report["games"].setdefault(game, {"methods": {}, "probability_of_improvement": {}})["curves"] = paths
+    if defences:
+        report["defences"] = [{"source": path, **t} for path, t in defences]
+        with open(os.path.join(args.out_dir, "defences.md"), "w") as f:
+            f.write(defence_markdown(defences))
     with open(os.path.join(args.out_dir, "report.json"), "w") as f:
         json.dump(report, f, indent=2)
     text = markdown(report, args)
     with open(os.path.join(args.out_dir, "table2.md"), "w") as f:
         f.write(text)
     print(text)
+    if defences:
+        print(f"defence tables: {', '.join(path for path, _ in defences)} (defences.md)")
     print(f"written to {args.out_dir}")
     return 0
 

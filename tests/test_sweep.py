@@ -416,6 +416,7 @@ def test_report_writes_the_curves(synthetic_sweep):
         for ext in ("png", "svg"):
             assert (out / f"{game}.{ext}").stat().st_size > 1000
     assert (out / "RunToGoalAnts-v0.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert b"<dc:date>" not in (out / "RunToGoalAnts-v0.svg").read_bytes()  # reruns write the same bytes
     assert report["games"]["SumoAnts-v0"]["curves"][0].endswith("SumoAnts-v0.png")
 
 
@@ -476,3 +477,56 @@ def test_scalars_csv_carries_the_curve_before_a_resume_and_exports_back(tmp_path
         f.unlink()  # as in a results folder: the csv alone gives the same curve
     again = report.read_scalars(str(run), ["charts/win_rate"])["charts/win_rate"]
     assert again[0].tolist() == steps.tolist() and again[1] == pytest.approx(values)
+
+
+def defence_table(env_id="RunToGoalAnts-v0"):
+    """A table as tools/defence_tables.py --json writes it: one victim, two opponents."""
+    cells = []
+    for opp, (w, nl) in (("adversary", (0.25, 0.5)), ("random", (0.9, 1.0))):
+        rates = {"win": w, "tie": nl - w, "loss": 1 - nl, "non_loss": nl}
+        cells.append(
+            {
+                "victim": "victim",
+                "victim_spec": "zoo:1",
+                "masked": False,
+                "opponent": opp,
+                "opponent_spec": opp,
+                "episodes": 100,
+                "rates": rates,
+                "wilson95": {k: [v - 0.05, v + 0.05] for k, v in rates.items()},
+            }
+        )
+    return {
+        "env_id": env_id,
+        "victim_seat": "agent0",
+        "episodes": 100,
+        "seed": 0,
+        "num_arenas": 8,
+        "columns": [{"label": "victim", "victim": "zoo:1", "masked": False}],
+        "opponents": [{"label": "adversary", "spec": "a.pt"}, {"label": "random", "spec": "random"}],
+        "results": cells,
+    }
+
+
+def test_report_gathers_the_defence_tables(tmp_path):
+    run = tmp_path / "sweep" / "RunToGoalAnts-v0__ppo_valuediff__1"
+    run.mkdir(parents=True)
+    (run / "eval.json").write_text(json.dumps({"attacker_win_rate": 0.5, "attacker_non_loss_rate": 0.75}))
+    table = tmp_path / "table1.json"
+    table.write_text(json.dumps(defence_table()))
+    out = tmp_path / "report"
+    rp = load("report")
+    args = ["--sweep-dir", str(tmp_path / "sweep"), "--out-dir", str(out), "--no-plots", "--reps", "100"]
+    assert rp.main([*args, "--defence-tables", str(table)]) == 0
+    text = (out / "defences.md").read_text()
+    assert f"## RunToGoalAnts-v0: `{table}`" in text
+    assert "| adversary | 0.250 [0.200, 0.300] | 0.500 [0.450, 0.550] |" in text
+    assert "| random | 0.900 [0.850, 0.950] | 1.000 [0.950, 1.050] |" in text
+    report = json.loads((out / "report.json").read_text())
+    assert report["defences"][0]["source"] == str(table) and len(report["defences"][0]["results"]) == 2
+    # a file that is not such a table is refused before anything is written
+    bad = tmp_path / "eval.json"
+    bad.write_text(json.dumps({"attacker_win_rate": 0.5}))
+    with pytest.raises(SystemExit, match="not a table of tools/defence_tables.py"):
+        rp.main([*args, "--out-dir", str(tmp_path / "report2"), "--defence-tables", str(bad)])
+    assert not (tmp_path / "report2").exists()
