@@ -26,7 +26,7 @@ import envs
 from envs.core import Arenas
 from envs.games.base import SPARSE
 from envs.opponents import PolicyOpponent, make_opponent
-from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy
+from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy, transfer_inputs
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
 from envs.shaping import DEFAULTS, OPTIONS, GameOptions
@@ -299,26 +299,35 @@ def as_flags(names):
     return ", ".join("--" + k.replace("_", "-") for k in names)
 
 
-def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> Policy:
-    """The checkpoint at `path`, as a policy for `seat` of env_id: of this game and seat, or of
-    a game with the same observation layout (`Game.obs_layout`) and the same seat, or of a
-    symmetric such game's seat agent0 for seat 1, mirrored (envs.symmetry.fold_mirror).
-    CheckpointError when it is none of these or its sizes differ."""
+def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[Policy, int | None]:
+    """(policy, inputs carried over) from the checkpoint at `path`, for `seat` of env_id: of that
+    seat, or of a symmetric game's seat agent0 for seat 1, mirrored (envs.symmetry.fold_mirror);
+    of this game, or of another whose observation entries of the same name (`Game.obs_names`)
+    carry over (envs.policy.transfer_inputs; the others start at zero weight; None: all, in
+    the same places). CheckpointError when it is none of these, its sizes differ, or it
+    shares no entry."""
     game = envs.game_class(env_id)
-    policy, meta = load_policy(path, obs_dim=game.obs_dim, act_dim=act_dim)
+    policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
-    if src is None or (src is not game and (game.obs_layout is None or src.obs_layout != game.obs_layout)):
-        raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observations are not laid out as {env_id}'s")
+    if src is None or policy.obs_dim != src.obs_dim:
+        raise CheckpointError(f"{path!r} was made for {meta['env_id']!r} with obs_dim {policy.obs_dim}: not a game here")
     if list(policy.hidden) != list(hidden):
         raise CheckpointError(f"{path!r} has hidden layers {policy.hidden}, but --hidden is {list(hidden)}")
     if (policy.mean_bound is not None) != tanh_mean:
         squashed = "a squashed mean (--tanh-mean)" if policy.mean_bound is not None else "no squashed mean"
         raise CheckpointError(f"{path!r} has {squashed}, but --tanh-mean is {'on' if tanh_mean else 'off'}")
-    if meta["seat"] == f"agent{seat}":
-        return policy
     if is_symmetric(meta["env_id"]) and meta["seat"] == "agent0" and seat == 1:
-        return fold_mirror(policy, meta["env_id"])
-    raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
+        policy = fold_mirror(policy, meta["env_id"])
+    elif meta["seat"] != f"agent{seat}":
+        raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
+    if src is game or (src.obs_names is not None and src.obs_names == game.obs_names):
+        return policy, None
+    if src.obs_names is None or game.obs_names is None:
+        raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observation entries are not named as {env_id}'s")
+    policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names)
+    if not carried:
+        raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
+    return policy, carried
 
 
 def group_opponent(o, env_id, seat, seed, cache):
@@ -411,7 +420,7 @@ if __name__ == "__main__":
                 raise SystemExit(
                     f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}"
                 )
-    start_policies = {}  # role -> the Policy it starts from; loaded now, not after the arenas are built
+    start_policies = {}  # role -> (the Policy it starts from, inputs carried over); loaded before the arenas are built
     if args.init_policies and not args.resume:  # a resumed run has its own weights (and the files may be gone)
         if len(args.init_policies) != num_roles:
             raise SystemExit(
@@ -506,12 +515,15 @@ if __name__ == "__main__":
     pools = [[] for _ in range(num_roles)]  # snapshots: Policy state dicts
     global_step, start_iteration = 0, 1
 
-    for r, policy in start_policies.items():
+    for r, (policy, carried) in start_policies.items():
         sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
         agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
         obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
         obs_rms[r].count = float(args.num_envs // num_roles * args.num_steps)  # one rollout's weight: adapts, no jump
-        print(f"role {r}: actor and observation statistics from {args.init_policies[r]}")
+        inputs = (
+            "" if carried is None else f" ({carried} of its {game_cls.obs_dim} inputs, by name; the others at zero weight)"
+        )
+        print(f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}")
 
     if args.resume:  # load_state and resumed_args checked it: same game, sizes and network
         for r in range(num_roles):

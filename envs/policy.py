@@ -88,6 +88,28 @@ class Policy(nn.Module):
         return (mean + noise * self.actor_logstd.exp()).double().numpy()
 
 
+def transfer_inputs(policy: Policy, src_names, dst_names) -> tuple[Policy, int]:
+    """(policy for observations named dst_names, number of inputs carried over) from `policy`,
+    whose inputs are named src_names (`Game.obs_names`). An entry of both keeps its first-layer
+    weights and observation statistics; a new entry starts with zero weights (mean 0, var 1),
+    so the new policy acts on the shared entries as the old one with the dropped entries at
+    their mean."""
+    src = {n: i for i, n in enumerate(src_names)}
+    if len(src) != len(src_names) or len(src) != policy.obs_dim or len(set(dst_names)) != len(dst_names):
+        raise ValueError("src_names must name the policy's inputs, each once; dst_names each entry once")
+    pairs = [(j, src[n]) for j, n in enumerate(dst_names) if n in src]
+    out = Policy(len(dst_names), policy.act_dim, policy.hidden, policy.obs_clip, policy.mean_bound)
+    per_input = ("obs_mean", "obs_var", "actor_mean.0.weight")  # the rest does not depend on the inputs
+    out.load_state_dict({k: v for k, v in policy.state_dict().items() if k not in per_input}, strict=False)
+    dst, idx = torch.tensor([j for j, _ in pairs], dtype=torch.long), torch.tensor([i for _, i in pairs], dtype=torch.long)
+    with torch.no_grad():
+        out.actor_mean[0].weight.zero_()
+        out.actor_mean[0].weight[:, dst] = policy.actor_mean[0].weight[:, idx]
+        out.obs_mean[dst], out.obs_var[dst] = policy.obs_mean[idx], policy.obs_var[idx]
+    out.eval()
+    return out, len(pairs)
+
+
 class NumpyActor:
     """A frozen copy of a Policy's mean action, evaluated in numpy (float32).
 

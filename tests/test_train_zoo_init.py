@@ -1,5 +1,6 @@
-"""train_zoo.py --init-policies: one game's policy starts another's with the same observation
-layout (a RunToGoalHumans runner starts YouShallNotPass's runner, mirrored into seat agent1)."""
+"""train_zoo.py --init-policies: one game's policy starts another's, with the same observation
+entries (a RunToGoalHumans runner starts YouShallNotPass's runner, mirrored into seat agent1) or
+with the entries of the same name carried over (SumoHumans, KickAndDefend)."""
 
 import os
 import shutil
@@ -70,20 +71,86 @@ def test_fold_mirror_acts_on_raw_seat1_obs_as_the_policy_on_their_mirror():
 def test_init_policy_maps_a_runtogoal_runner_onto_youshallnotpass_seats(rtg_runner, monkeypatch):
     tz = load("train_zoo")
     x = seat_obs("YouShallNotPassHumans-v0", 1)
-    runner = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+    runner, carried = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+    assert carried is None  # the same entries in the same places
     # the runner plays as the RunToGoalHumans policy plays seat agent1 there (mirrored by the evaluator)
     as_rtg_seat1 = make_opponent(rtg_runner, "RunToGoalHumans-v0", 1)
     np.testing.assert_allclose(runner.act(x), as_rtg_seat1.act(x), atol=1e-5)
-    blocker = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 0, 17, HIDDEN)  # agent0: as saved
+    blocker, _ = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 0, 17, HIDDEN)  # agent0: as saved
     x0 = seat_obs("YouShallNotPassHumans-v0", 0)
     np.testing.assert_allclose(blocker.act(x0), random_policy(380, 17).act(x0), atol=1e-6)
-    with pytest.raises(CheckpointError, match="obs_dim 380, but 384"):
-        tz.init_policy(rtg_runner, "KickAndDefend-v0", 1, 17, HIDDEN)
     with pytest.raises(CheckpointError, match="hidden"):
         tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, (64, 64))
-    monkeypatch.setattr(envs.game_class("YouShallNotPassHumans-v0"), "obs_layout", None)  # same size, other layout
-    with pytest.raises(CheckpointError, match="not laid out"):
+    with pytest.raises(CheckpointError, match="act_dim 17, but 8"):
+        tz.init_policy(rtg_runner, "SumoAnts-v0", 0, 8, HIDDEN)
+    monkeypatch.setattr(envs.game_class("YouShallNotPassHumans-v0"), "obs_names", None)  # unnamed entries
+    with pytest.raises(CheckpointError, match="not named as"):
         tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+    monkeypatch.setattr(envs.game_class("YouShallNotPassHumans-v0"), "obs_names", tuple(f"x{k}" for k in range(380)))
+    with pytest.raises(CheckpointError, match="shares no observation entry"):
+        tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+
+
+def named_obs(env_id, seat):
+    """{entry name: (4,) values} of `seat`'s raw observations in env_id (seat_obs)."""
+    return dict(zip(envs.game_class(env_id).obs_names, seat_obs(env_id, seat).T))
+
+
+@pytest.mark.parametrize("env_id, seat", [("SumoHumans-v0", 0), ("KickAndDefend-v0", 0), ("KickAndDefend-v0", 1)])
+def test_init_policy_carries_a_runtogoal_policy_over_to_another_layout_by_entry_name(rtg_runner, env_id, seat):
+    """On another game's observations the started policy acts as the RunToGoalHumans policy (as it
+    plays that seat) on the entries of the same name, with the entries the game lacks at their
+    mean: the carried-over weights and statistics are those of the right entries."""
+    tz = load("train_zoo")
+    policy, carried = tz.init_policy(rtg_runner, env_id, seat, 17, HIDDEN)
+    src, dst = envs.game_class("RunToGoalHumans-v0"), envs.game_class(env_id)
+    shared = set(src.obs_names) & set(dst.obs_names)
+    assert carried == len(shared) == (380 if env_id.startswith("Sumo") else 376)  # KickAndDefend: no own or opponent x, y
+    x = seat_obs(env_id, seat)
+    played = make_opponent(rtg_runner, "RunToGoalHumans-v0", seat)  # seat 1: mirrored
+    values = named_obs(env_id, seat)
+    x_src = np.zeros((4, 380), np.float32)
+    for k, name in enumerate(src.obs_names):
+        x_src[:, k] = values[name] if name in shared else np.nan
+    if seat == 1:  # what the mirrored policy sees: the dropped entries at the mean of the folded statistics
+        folded = fold_mirror(random_policy(380, 17), "RunToGoalHumans-v0")
+        mean = folded.obs_mean.numpy()
+    else:
+        mean = random_policy(380, 17).obs_mean.numpy()
+    x_src = np.where(np.isnan(x_src), mean, x_src)
+    np.testing.assert_allclose(policy.act(x), played.act(x_src), atol=1e-5)
+    # the check has teeth: the new entries matter once they have weight, the shared ones already do
+    y = x.copy()
+    y[:, [dst.obs_names.index(n) for n in shared][:50]] += 1.0
+    assert not np.allclose(policy.act(y), policy.act(x), atol=1e-4)
+
+
+def test_obs_names_name_what_the_entries_hold():
+    """Every game names each entry once; own and opponent qpos / qvel entries hold those values."""
+    for env_id in envs.ENV_IDS:
+        game = envs.game_class(env_id)
+        assert len(game.obs_names) == len(set(game.obs_names)) == game.obs_dim, env_id
+        a = Arenas(game(), 2, nthread=1)
+        a.seed(range(2))
+        obs = a.reset()
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            obs = a.step(*(rng.uniform(-0.4, 0.4, (2, d)) for d in a.act_dims))[0]
+        for seat in (0, 1):
+            named = dict(zip(game.obs_names, obs[:, seat].T))
+            for who, i in (("own", seat), ("opponent", 1 - seat)):
+                q = a.agent_qpos(i)
+                for k in range(q.shape[1]):
+                    if f"{who} qpos[{k}]" in named:
+                        np.testing.assert_allclose(named[f"{who} qpos[{k}]"], q[:, k], err_msg=f"{env_id} {who} qpos[{k}]")
+            v = a.agent_qvel(seat)
+            for k in range(v.shape[1]):
+                np.testing.assert_allclose(named[f"own qvel[{k}]"], v[:, k], err_msg=env_id)
+            for k in range(2):
+                if f"opponent xy - own xy[{k}]" in named:
+                    rel = a.agent_qpos(1 - seat)[:, k] - a.agent_qpos(seat)[:, k]
+                    np.testing.assert_allclose(named[f"opponent xy - own xy[{k}]"], rel, atol=1e-12, err_msg=env_id)
+        assert "own qpos[2]" in game.obs_names and "opponent qpos[2]" in game.obs_names
 
 
 def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rtg_runner, tmp_path):

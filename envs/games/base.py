@@ -8,8 +8,22 @@ from envs import scene, shaping
 from envs.core import NO_WINNER
 
 SPARSE = 1000.0  # outcome reward: winner +1000, loser -1000
-# Game.obs_layout of the humanoid games whose observation is the base blocks and the opponent's qpos
-HUMANOID_BASE_AND_OPPONENT_QPOS = "humanoid base blocks, opponent qpos"
+QPOS_SIZE = {"ant": 15, "humanoid": 24}  # free joint (x, y, z, quaternion) + joint angles
+QVEL_SIZE = {"ant": 14, "humanoid": 23}
+
+
+def entries(block: str, n: int, start: int = 0) -> tuple[str, ...]:
+    """Names of the entries start .. start + n - 1 of an observation block: `block[k]`."""
+    return tuple(f"{block}[{k}]" for k in range(start, start + n))
+
+
+def base_obs_names(morphology: str) -> tuple[str, ...]:
+    """Names of the base blocks' entries (`Arenas.base_obs`), in order (docs/arenas.md, "Observations")."""
+    nq, nv = QPOS_SIZE[morphology], QVEL_SIZE[morphology]
+    names = entries("own qpos", nq) + entries("own qvel", nv)
+    if morphology == "humanoid":
+        names += entries("own cinert", 130) + entries("own cvel", 78) + entries("own qfrc_actuator", nv)
+    return names + entries("own cfrc_ext", 78)
 
 
 class Game:
@@ -32,10 +46,10 @@ class Game:
     # Nominal start (x, y, z of the frame, yaw) of each agent: the construction-time pose.
     starts: tuple = ((-1.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, np.pi))
     num_placement_draws: int = 0  # uniform numbers per arena that `place` consumes
-    # Games with equal obs_layout have the same observation entries in the same places (and
-    # agents placed alike), so one game's policy can start another's (train_zoo --init-policies).
-    # None: a layout of its own.
-    obs_layout: str | None = None
+    # The name of each observation entry, in order (`entries`, `base_obs_names`): entries of the
+    # same name mean the same in every game, so one game's policy can start another's
+    # (envs.policy.transfer_inputs, train_zoo --init-policies). None: unnamed.
+    obs_names: tuple[str, ...] | None = None
     # Seat symmetry (envs/symmetry.py): agent1 starts as agent0 rotated by pi about z and the
     # rules are symmetric under it, so one policy plays both seats on mirrored observations.
     symmetric: bool = False

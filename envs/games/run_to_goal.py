@@ -6,7 +6,7 @@ import numpy as np
 
 from envs import scene
 from envs.core import NO_WINNER
-from envs.games.base import HUMANOID_BASE_AND_OPPONENT_QPOS, Game, humanoid_terms
+from envs.games.base import Game, base_obs_names, entries, humanoid_terms
 
 GOAL_X = np.array([4.0, -4.0])  # agent0 runs to x > +4, agent1 to x < -4
 GOAL_DIST = GOAL_X * np.array([1.0, -1.0])  # the goal lines along each agent's own direction
@@ -78,6 +78,7 @@ class RunToGoalAnts(RunToGoal):
     physics = scene.Physics(timestep=0.01, frame_skip=5)
     obs_dim = 122
     mask = slice(107, 122)
+    obs_names = base_obs_names("ant") + entries("opponent qpos", 15)
     done_z = 0.28
 
     def dense_terms(self, a, prev_com):
@@ -95,8 +96,8 @@ class RunToGoalHumans(RunToGoal):
     physics = scene.Physics(timestep=0.005, frame_skip=3)
     obs_dim = 380
     mask = slice(356, 380)
+    obs_names = base_obs_names("humanoid") + entries("opponent qpos", 24)  # as YouShallNotPassHumans
     done_z = 0.8
-    obs_layout = HUMANOID_BASE_AND_OPPONENT_QPOS  # as YouShallNotPassHumans
     own_options = RunToGoal.own_options + ("goal_distance_weight",)
 
     def dense_terms(self, a, prev_com):
