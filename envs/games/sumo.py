@@ -7,10 +7,17 @@ import numpy as np
 
 from envs import scene
 from envs.core import NO_WINNER
-from envs.games.base import SPARSE, Game, base_obs_names, entries
+from envs.games.base import QPOS_SIZE, SPARSE, Game, base_obs_names, entries
 
 RING_TOP = 0.5
 DROP_Z = 2.5
+
+
+def sumo_obs_names(morphology: str) -> tuple[str, ...]:
+    """Game.obs_names of a Sumo game of this morphology (the table in Sumo's docstring)."""
+    own = ("ring radius", "own distance to the edge", "opponent distance to the edge", "steps left")
+    opp = entries("opponent qpos", QPOS_SIZE[morphology]) + entries("opponent xy - own xy", 2)
+    return base_obs_names(morphology) + opp + entries("own torso xmat", 9) + own
 
 
 class Sumo(Game):
@@ -151,13 +158,7 @@ class SumoAnts(Sumo):
     physics = scene.Physics(timestep=0.005, frame_skip=3)
     obs_dim = 137
     mask = slice(107, 124)
-    obs_names = (
-        base_obs_names("ant")
-        + entries("opponent qpos", 15)
-        + entries("opponent xy - own xy", 2)
-        + entries("own torso xmat", 9)
-        + ("ring radius", "own distance to the edge", "opponent distance to the edge", "steps left")
-    )
+    obs_names = sumo_obs_names("ant")
     radius_range = (2.5, 4.5)
     margin = 1.55
     fall_z = 0.8
@@ -169,13 +170,7 @@ class SumoHumans(Sumo):
     physics = scene.Physics(timestep=0.005, frame_skip=3)
     obs_dim = 395
     mask = slice(356, 382)
-    obs_names = (
-        base_obs_names("humanoid")
-        + entries("opponent qpos", 24)
-        + entries("opponent xy - own xy", 2)
-        + entries("own torso xmat", 9)
-        + ("ring radius", "own distance to the edge", "opponent distance to the edge", "steps left")
-    )
+    obs_names = sumo_obs_names("humanoid")
     radius_range = (1.5, 3.5)
     margin = 1.05
     fall_z = 1.0
