@@ -18,3 +18,17 @@ def test_where_it_falls_reports_each_first_fall():
     assert [row[:2] for row in rows] == [["0", "1"], ["1", "1"], ["2", "1"]]
     assert all(float(row[3]) > float(row[2]) for row in rows)  # agent1 starts at +x of agent0
     assert r.stdout.splitlines()[-1] == ("3 of 3 rounds: agent0 fell, median step 1; 3 of them within 10.0 m of agent1")
+
+
+def test_where_it_falls_reports_the_rounds_without_a_fall():
+    # with low_z below the floor nothing falls: two zero ants lie still until the step limit, agent0 near its start
+    r = subprocess.run(
+        [sys.executable, "tools/where_it_falls.py", "--env-id", "RunToGoalAnts-v0", "--agent0", "zero",
+         "--agent1", "zero", "--arenas", "2", "--low-z", "-1"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    assert lines[-2] == "0 of 2 rounds: agent0 fell; 0 of them within 1.0 m of agent1"
+    head, x = lines[-1].split(": min ")
+    assert head == "2 rounds without a fall: agent0 won 0; its x at their end"
+    assert all(abs(float(v.split()[-1]) + 1.0) < 0.5 for v in x.split(", "))  # agent0 starts at x = -1

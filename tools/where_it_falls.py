@@ -6,8 +6,10 @@
 Each arena plays one round from its seed (seed + i) with both agents as `envs.evaluate` plays
 them (deterministic); for the first fall of agent0 the table gives the step, agent0's centre of
 mass x, agent1's, and agent1's torso height (below about 0.5 m: it lies on the ground). The last
-line counts the falls within --near metres of the opponent's centre of mass (docs/zoo.md, the
-humanoid games). `--side 6` is the control: the opponent spawns 6 m to the side, off the path.
+lines count the falls within --near metres of the opponent's centre of mass (docs/zoo.md, the
+humanoid games), and the rounds without a fall: how many agent0 won, and its x when they ended
+(a runner that stays up but is too slow times out short of its line). `--side 6` is a control:
+the opponent spawns 6 m to the side, off the path.
 """
 
 import os
@@ -54,10 +56,13 @@ def main(args):
     players = [make_opponent(spec, args.env_id, seat, seed=args.seed) for seat, spec in enumerate((args.agent0, args.agent1))]
     obs = a.reset()
     fell_at, ended = {}, np.zeros(args.arenas, dtype=bool)
+    end_x, won = np.zeros(args.arenas), np.zeros(args.arenas, dtype=bool)  # agent0's x when its round ends; a win
     for t in range(1, game.max_steps + 1):
-        obs, _, terminated, truncated, _ = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
+        obs, _, terminated, truncated, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
         for k in np.flatnonzero((a.torso_z[:, 0] < args.low_z) & ~ended):
             fell_at.setdefault(int(k), (t, a.com[k, 0, 0], a.com[k, 1, 0], a.torso_z[k, 1]))
+        new = (terminated | truncated) & ~ended
+        end_x[new], won[new] = a.com[new, 0, 0], info["winner"][new] == 0
         ended |= terminated | truncated  # a round that ended is not followed further
         if ended.all() or len(fell_at) == args.arenas:
             break
@@ -68,6 +73,13 @@ def main(args):
     steps = sorted(t for t, *_ in fell_at.values())
     median = f", median step {steps[len(steps) // 2]}" if steps else ""
     print(f"{len(fell_at)} of {args.arenas} rounds: agent0 fell{median}; {near} of them within {args.near} m of agent1")
+    up = [k for k in range(args.arenas) if k not in fell_at]
+    if up:  # a runner that stays up but is too slow times out short of its line
+        x = np.sort(end_x[up])
+        print(
+            f"{len(up)} rounds without a fall: agent0 won {int(won[up].sum())}; its x at their end: "
+            f"min {x[0]:.2f}, median {x[len(x) // 2]:.2f}, max {x[-1]:.2f}"
+        )
 
 
 if __name__ == "__main__":
