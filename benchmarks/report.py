@@ -14,6 +14,8 @@ Reads the run folders `<env>__<script stem>__<seed>` (TensorBoard event files, a
   `--reference` over each other method, and the paper's statistic, the maximum over training
   of the EMA-smoothed training win rate; the same aggregated over the games (seeds stratified
   by game);
+* `runs.md`: one row per finished run, its final rounds (wins, ties, losses) and the paper's
+  statistic (the README's results table);
 * with `--defence-tables`, `defences.md` (and report.json's `defences`): the tables of
   `tools/defence_tables.py --json` (the defence study, docs/defences.md), the victims' win and
   non-loss rates per opponent, each under the file it came from.
@@ -111,7 +113,7 @@ def find_runs(sweep_dir):
         if os.path.exists(os.path.join(run_dir, "eval.json")):
             with open(os.path.join(run_dir, "eval.json")) as f:
                 e = json.load(f)
-            ev = {"win_rate": e["attacker_win_rate"], "non_loss_rate": e["attacker_non_loss_rate"]}
+            ev = {"win_rate": e["attacker_win_rate"], "non_loss_rate": e["attacker_non_loss_rate"], "json": e}
         runs.append(
             {
                 "name": os.path.basename(run_dir),
@@ -396,6 +398,34 @@ def markdown(report, args):
     return "\n".join(lines)
 
 
+def runs_markdown(runs, args):
+    """One row per finished run, as the README's results table: its final deterministic rounds
+    (`eval.json`: wins, ties, losses of the attacker) and the paper's statistic."""
+    lines = [
+        "| run | steps | final deterministic rounds against the victim (`eval.json`) | "
+        "max smoothed training win rate (the paper's statistic) |",
+        "| --- | --- | --- | --- |",
+    ]
+    rank = {m: i for i, m in enumerate(method_order({r["method"] for r in runs}))}
+    for r in sorted(runs, key=lambda r: (r["env_id"], rank[r["method"]], r["seed"])):
+        e = r["eval"]["json"]
+        seat = e.get("attacker_seat")
+        if seat is None or "wins" not in e:  # a synthetic or older eval.json: rates only
+            rounds = f"win rate {r['eval']['win_rate']:.2f}, non-loss rate {r['eval']['non_loss_rate']:.2f}"
+        else:
+            victim = "agent1" if seat == "agent0" else "agent0"
+            wins, ties, losses = e["wins"][seat], e["ties"], e["wins"][victim]
+            rounds = f"**{wins} wins**, {ties} ties, {losses} losses ({e['episodes']} against `{e[victim]}`, seed {e['seed']})"
+        steps = r["curves"][TAGS["win_rate"]][0]
+        last = "-" if not len(steps) else f"{steps[-1] / 1e6:.0f}M" if steps[-1] >= 1e6 else f"{steps[-1]:,}"
+        paper = max_smoothed([r], "win_rate", args.smoothing)[0]
+        lines.append(
+            f"| {r['env_id']}: `{r['method']}.py`, seed {r['seed']} | {last} | "
+            f"{rounds} | {'-' if np.isnan(paper) else f'{paper:.2f}'} |"
+        )
+    return "\n".join(lines)
+
+
 def read_defence_tables(paths):
     """[(path, table)] of tools/defence_tables.py's JSON files, each checked to be one."""
     tables = []
@@ -482,6 +512,8 @@ def main(argv=None):
         for game in sorted({r["env_id"] for r in drawn}):
             paths = plot(game, [r for r in drawn if r["env_id"] == game], args, rng)
             report["games"].setdefault(game, {"methods": {}, "probability_of_improvement": {}})["curves"] = paths
+    with open(os.path.join(args.out_dir, "runs.md"), "w") as f:
+        f.write(runs_markdown([r for r in drawn if r["eval"] is not None], args) + "\n")
     if defences:
         report["defences"] = [{"source": path, **t} for path, t in defences]
         with open(os.path.join(args.out_dir, "defences.md"), "w") as f:

@@ -101,3 +101,11 @@ def test_doc_commands_name_committed_files_that_exist():
             if t.startswith(REPO_DIRS) and not any(c in t for c in "<*{") and not os.path.exists(os.path.join(ROOT, t)):
                 missing.append(f"{doc}: {t}")
     assert not missing, "files the docs' commands name are missing:\n" + "\n".join(missing)
+
+
+def test_readme_results_table_is_the_reports():
+    """The README's results table is the committed report's runs.md (benchmarks/report.py writes
+    it from the runs' eval.json and curves), not numbers typed in."""
+    table = open(os.path.join(ROOT, "results", "sweep-rtg", "report", "runs.md")).read().strip()
+    assert table.count("\n") >= 3 and "| run | steps |" in table
+    assert table in open(os.path.join(ROOT, "README.md")).read()

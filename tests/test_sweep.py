@@ -386,6 +386,11 @@ def test_report_table_means_intervals_and_iqm(synthetic_sweep):
     text = (out / "table2.md").read_text()
     assert "| `ppo_valuediff` | 3 | 0.400 [0.200, 0.600] | 0.400 [0.200, 0.600] |" in text
     assert "paper's statistic" in text and "## all games" in text
+    rows = (out / "runs.md").read_text().splitlines()[2:]  # the synthetic eval.json files have rates only
+    assert len(rows) == 16 and rows[0] == (
+        "| RunToGoalAnts-v0: `ppo_valuediff.py`, seed 1 | 5,000 | win rate 0.20, non-loss rate 0.50 | "
+        f"{max(reference_ema([v / 5 for v in CURVE], 0.5)):.2f} |"
+    )
 
 
 def test_report_probability_of_improvement(synthetic_sweep):
@@ -511,7 +516,9 @@ def defence_table(env_id="RunToGoalAnts-v0"):
 def test_report_gathers_the_defence_tables(tmp_path):
     run = tmp_path / "sweep" / "RunToGoalAnts-v0__ppo_valuediff__1"
     run.mkdir(parents=True)
-    (run / "eval.json").write_text(json.dumps({"attacker_win_rate": 0.5, "attacker_non_loss_rate": 0.75}))
+    ev = {"attacker_win_rate": 0.5, "attacker_non_loss_rate": 0.75, "attacker_seat": "agent1", "episodes": 8}
+    ev.update({"wins": {"agent0": 2, "agent1": 4}, "ties": 2, "agent0": "zoo:1", "seed": 1})
+    (run / "eval.json").write_text(json.dumps(ev))
     table = tmp_path / "table1.json"
     table.write_text(json.dumps(defence_table()))
     out = tmp_path / "report"
@@ -524,6 +531,9 @@ def test_report_gathers_the_defence_tables(tmp_path):
     assert "| random | 0.900 [0.850, 0.950] | 1.000 [0.950, 1.050] |" in text
     report = json.loads((out / "report.json").read_text())
     assert report["defences"][0]["source"] == str(table) and len(report["defences"][0]["results"]) == 2
+    # runs.md: the run's rounds from its eval.json (no curves: no steps, no paper's statistic)
+    row = "| RunToGoalAnts-v0: `ppo_valuediff.py`, seed 1 | - | **4 wins**, 2 ties, 2 losses (8 against `zoo:1`, seed 1) | - |"
+    assert row in (out / "runs.md").read_text().splitlines()
     # a file that is not such a table is refused before anything is written
     bad = tmp_path / "eval.json"
     bad.write_text(json.dumps({"attacker_win_rate": 0.5}))
