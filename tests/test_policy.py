@@ -510,6 +510,8 @@ def test_zoo_id_of_the_other_seat_in_a_symmetric_game(tmp_path, monkeypatch):
     write(tmp_path / "KickAndDefend-v0", "KickAndDefend-v0", seat="agent0", name="agent0_1.pt")
     with pytest.raises(CheckpointError):  # asymmetric: another role, not a mirror
         envs.zoo.zoo_path("KickAndDefend-v0", 1, "1")
+    with pytest.raises(CheckpointError, match="shipped for this game: none yet .* play `zero`, `random`"):
+        envs.zoo.zoo_path("SumoHumans-v0", 0, "1")  # a game without victims says what to play instead
 
 
 def test_a_squashed_mean_stays_in_its_bound_round_trips_and_plays_the_same_in_numpy(tmp_path):

@@ -32,6 +32,6 @@ def zoo_path(env_id: str, seat: int, zoo_id: str) -> str:
     if not os.path.isfile(path) and symmetric(env_id) and os.path.isfile(other):
         return other
     if not os.path.isfile(path):
-        have = ", ".join(available(env_id)) or "none"
+        have = ", ".join(available(env_id)) or "none yet (docs/zoo.md); play `zero`, `random` or a policy checkpoint instead"
         raise CheckpointError(f"no zoo:{zoo_id} for {env_id} seat agent{seat}; shipped for this game: {have}")
     return path
