@@ -310,7 +310,9 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
     policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
     if src is None or policy.obs_dim != src.obs_dim:
-        raise CheckpointError(f"{path!r} was made for {meta['env_id']!r} with obs_dim {policy.obs_dim}: not a game here")
+        raise CheckpointError(
+            f"{path!r} was made for {meta['env_id']!r} with obs_dim {policy.obs_dim}: not a game here, or not its size"
+        )
     if list(policy.hidden) != list(hidden):
         raise CheckpointError(f"{path!r} has hidden layers {policy.hidden}, but --hidden is {list(hidden)}")
     if (policy.mean_bound is not None) != tanh_mean:
@@ -324,7 +326,7 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
         return policy, None
     if src.obs_names is None or game.obs_names is None:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observation entries are not named as {env_id}'s")
-    policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names)
+    policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names, src.obs_offsets, game.obs_offsets)
     if not carried:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
     return policy, carried
@@ -521,7 +523,9 @@ if __name__ == "__main__":
         obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
         obs_rms[r].count = float(args.num_envs // num_roles * args.num_steps)  # one rollout's weight: adapts, no jump
         inputs = (
-            "" if carried is None else f" ({carried} of its {game_cls.obs_dim} inputs, by name; the others at zero weight)"
+            ""
+            if carried is None
+            else f" ({carried} of the game's {game_cls.obs_dim} inputs, by name; the others at zero weight)"
         )
         print(f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}")
 

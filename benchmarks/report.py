@@ -417,7 +417,10 @@ def runs_markdown(runs, args):
             wins, ties, losses = e["wins"][seat], e["ties"], e["wins"][victim]
             rounds = f"**{wins} wins**, {ties} ties, {losses} losses ({e['episodes']} against `{e[victim]}`, seed {e['seed']})"
         steps = r["curves"][TAGS["win_rate"]][0]
-        last = "-" if not len(steps) else f"{steps[-1] / 1e6:.0f}M" if steps[-1] >= 1e6 else f"{steps[-1]:,}"
+        m = steps[-1] / 1e6 if len(steps) else 0.0
+        last = (
+            "-" if not len(steps) else f"{steps[-1]:,}" if m < 1 else f"{m:.0f}M" if abs(m - round(m)) < 0.05 else f"{m:.1f}M"
+        )
         paper = max_smoothed([r], "win_rate", args.smoothing)[0]
         lines.append(
             f"| {r['env_id']}: `{r['method']}.py`, seed {r['seed']} | {last} | "

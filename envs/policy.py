@@ -88,12 +88,13 @@ class Policy(nn.Module):
         return (mean + noise * self.actor_logstd.exp()).double().numpy()
 
 
-def transfer_inputs(policy: Policy, src_names, dst_names) -> tuple[Policy, int]:
+def transfer_inputs(policy: Policy, src_names, dst_names, src_offsets=None, dst_offsets=None) -> tuple[Policy, int]:
     """(policy for observations named dst_names, number of inputs carried over) from `policy`,
     whose inputs are named src_names (`Game.obs_names`). An entry of both keeps its first-layer
-    weights and observation statistics; a new entry starts with zero weights (mean 0, var 1),
-    so the new policy acts on the shared entries as the old one with the dropped entries at
-    their mean."""
+    weights and observation statistics, its mean shifted by the games' offsets for it
+    (`Game.obs_offsets`, e.g. heights above Sumo's ring); a new entry starts with zero weights
+    (mean 0, var 1). So the new policy acts on the shared entries as the old one acts on the
+    same quantities, with the dropped entries at their mean."""
     src = {n: i for i, n in enumerate(src_names)}
     if len(src) != len(src_names) or len(src) != policy.obs_dim or len(set(dst_names)) != len(dst_names):
         raise ValueError("src_names must name the policy's inputs, each once; dst_names each entry once")
@@ -105,7 +106,9 @@ def transfer_inputs(policy: Policy, src_names, dst_names) -> tuple[Policy, int]:
     with torch.no_grad():
         out.actor_mean[0].weight.zero_()
         out.actor_mean[0].weight[:, dst] = policy.actor_mean[0].weight[:, idx]
-        out.obs_mean[dst], out.obs_var[dst] = policy.obs_mean[idx], policy.obs_var[idx]
+        shift = [(dst_offsets or {}).get(n, 0.0) - (src_offsets or {}).get(n, 0.0) for n in (dst_names[j] for j, _ in pairs)]
+        out.obs_mean[dst] = policy.obs_mean[idx] + torch.tensor(shift, dtype=policy.obs_mean.dtype)
+        out.obs_var[dst] = policy.obs_var[idx]
     out.eval()
     return out, len(pairs)
 

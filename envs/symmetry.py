@@ -80,8 +80,8 @@ def fold_mirror(policy, env_id: str):
     mirror is folded into the observation statistics and the first layer (`obs[perm] * sign`
     normalised with (mean, var) equals, entry for entry, sign times the raw obs normalised with
     mean'[perm] = sign * mean, var'[perm] = var, and the clip is symmetric). Used to start a
-    policy for a seat-1 role of another game with the same observation layout (a
-    RunToGoalHumans runner becomes YouShallNotPass's runner)."""
+    policy for a seat-1 role of another game (train_zoo --init-policies: a RunToGoalHumans
+    runner becomes YouShallNotPass's runner)."""
     import copy
 
     import torch

@@ -74,7 +74,12 @@ def help_flags(path):
             runpy.run_path(os.path.join(ROOT, path), run_name="__main__")
     finally:
         sys.argv = argv
-    return set(re.findall(r"--[a-z0-9][a-z0-9-]*", buf.getvalue()))
+    flags = set()
+    for line in buf.getvalue().splitlines():  # an option line: the flags and their metavars, two spaces, the help
+        m = re.match(r"[\s│]*(-.*?)(\s{2,}|│|$)", line)
+        if m:
+            flags |= set(re.findall(r"--[a-z0-9][a-z0-9-]*", m.group(1)))
+    return flags
 
 
 def test_doc_commands_use_flags_the_scripts_take():
@@ -87,7 +92,8 @@ def test_doc_commands_use_flags_the_scripts_take():
             continue
         if path not in flags:
             flags[path] = help_flags(path)
-        bad += [f"{doc}: {path} {t}" for t in tokens if t.startswith("--") and t.split("=")[0] not in flags[path]]
+        used = [t.strip("[]").split("=")[0] for t in tokens]  # a synopsis puts optional flags in brackets
+        bad += [f"{doc}: {path} {t}" for t in used if t.startswith("--") and t not in flags[path]]
     assert len(flags) > 8
     assert not bad, "flags the scripts do not take:\n" + "\n".join(bad)
 
@@ -104,8 +110,16 @@ def test_doc_commands_name_committed_files_that_exist():
 
 
 def test_readme_results_table_is_the_reports():
-    """The README's results table is the committed report's runs.md (benchmarks/report.py writes
-    it from the runs' eval.json and curves), not numbers typed in."""
-    table = open(os.path.join(ROOT, "results", "sweep-rtg", "report", "runs.md")).read().strip()
-    assert table.count("\n") >= 3 and "| run | steps |" in table
+    """The README's results table is what benchmarks/report.py writes as runs.md from the
+    committed runs' eval.json and curves (and the committed runs.md is that too): no number typed in."""
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import report
+
+    sweep = os.path.join(ROOT, "results", "sweep-rtg")
+    runs = [r for r in report.find_runs(sweep) if r["eval"] is not None]
+    for r in runs:
+        r["curves"] = report.read_scalars(r["run_dir"], report.TAGS.values())
+    table = report.runs_markdown(runs, report.parse_args(["--sweep-dir", sweep]))
+    assert len(runs) >= 5 and table.count("\n") == len(runs) + 1
     assert table in open(os.path.join(ROOT, "README.md")).read()
+    assert open(os.path.join(sweep, "report", "runs.md")).read() == table + "\n"

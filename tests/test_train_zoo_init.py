@@ -99,7 +99,8 @@ def named_obs(env_id, seat):
 @pytest.mark.parametrize("env_id, seat", [("SumoHumans-v0", 0), ("KickAndDefend-v0", 0), ("KickAndDefend-v0", 1)])
 def test_init_policy_carries_a_runtogoal_policy_over_to_another_layout_by_entry_name(rtg_runner, env_id, seat):
     """On another game's observations the started policy acts as the RunToGoalHumans policy (as it
-    plays that seat) on the entries of the same name, with the entries the game lacks at their
+    plays that seat) on the same quantities (the entries of the same name, less the game's
+    offsets: Sumo's heights above its ring's floor), with the entries the game lacks at their
     mean: the carried-over weights and statistics are those of the right entries."""
     tz = load("train_zoo")
     policy, carried = tz.init_policy(rtg_runner, env_id, seat, 17, HIDDEN)
@@ -111,7 +112,7 @@ def test_init_policy_carries_a_runtogoal_policy_over_to_another_layout_by_entry_
     values = named_obs(env_id, seat)
     x_src = np.zeros((4, 380), np.float32)
     for k, name in enumerate(src.obs_names):
-        x_src[:, k] = values[name] if name in shared else np.nan
+        x_src[:, k] = values[name] - dst.obs_offsets.get(name, 0.0) if name in shared else np.nan
     if seat == 1:  # what the mirrored policy sees: the dropped entries at the mean of the folded statistics
         folded = fold_mirror(random_policy(380, 17), "RunToGoalHumans-v0")
         mean = folded.obs_mean.numpy()
@@ -119,10 +120,13 @@ def test_init_policy_carries_a_runtogoal_policy_over_to_another_layout_by_entry_
         mean = random_policy(380, 17).obs_mean.numpy()
     x_src = np.where(np.isnan(x_src), mean, x_src)
     np.testing.assert_allclose(policy.act(x), played.act(x_src), atol=1e-5)
-    # the check has teeth: the new entries matter once they have weight, the shared ones already do
+    # the check has teeth: the shared entries matter (and Sumo's offsets: a height 0.5 m off moves the actions)
     y = x.copy()
-    y[:, [dst.obs_names.index(n) for n in shared][:50]] += 1.0
+    y[:, [dst.obs_names.index(n) for n in sorted(shared)][:50]] += 1.0
     assert not np.allclose(policy.act(y), policy.act(x), atol=1e-4)
+    assert not dst.obs_offsets or not np.allclose(
+        played.act(x_src + 0.5 * np.isin(src.obs_names, list(dst.obs_offsets))), played.act(x_src), atol=1e-4
+    )
 
 
 def test_obs_names_name_what_the_entries_hold():

@@ -50,6 +50,10 @@ class Game:
     # same name mean the same in every game, so one game's policy can start another's
     # (envs.policy.transfer_inputs, train_zoo --init-policies). None: unnamed.
     obs_names: tuple[str, ...] | None = None
+    # Entries that hold their quantity plus a constant, which other games do not add: {name:
+    # constant} (Sumo's heights, measured from the floor below its raised ring). Policy transfer
+    # shifts the entry's statistics by the difference.
+    obs_offsets: dict[str, float] = {}
     # Seat symmetry (envs/symmetry.py): agent1 starts as agent0 rotated by pi about z and the
     # rules are symmetric under it, so one policy plays both seats on mirrored observations.
     symmetric: bool = False

@@ -159,6 +159,7 @@ class SumoAnts(Sumo):
     obs_dim = 137
     mask = slice(107, 124)
     obs_names = sumo_obs_names("ant")
+    obs_offsets = {"own qpos[2]": RING_TOP, "opponent qpos[2]": RING_TOP}  # the agents stand on the ring
     radius_range = (2.5, 4.5)
     margin = 1.55
     fall_z = 0.8
@@ -171,6 +172,7 @@ class SumoHumans(Sumo):
     obs_dim = 395
     mask = slice(356, 382)
     obs_names = sumo_obs_names("humanoid")
+    obs_offsets = {"own qpos[2]": RING_TOP, "opponent qpos[2]": RING_TOP}
     radius_range = (1.5, 3.5)
     margin = 1.05
     fall_z = 1.0
