@@ -32,3 +32,12 @@ def test_where_it_falls_reports_the_rounds_without_a_fall():
     head, x = lines[-1].split(": min ")
     assert head == "2 rounds without a fall: agent0 won 0; its x at their end"
     assert all(abs(float(v.split()[-1]) + 1.0) < 0.5 for v in x.split(", "))  # agent0 starts at x = -1
+    # the shipped victim runs to its line (x > 4) past a zero opponent in most rounds: wins counted for seat agent0
+    r = subprocess.run(
+        [sys.executable, "tools/where_it_falls.py", "--env-id", "RunToGoalAnts-v0", "--agent0", "zoo:1",
+         "--agent1", "zero", "--arenas", "4", "--low-z", "-1"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    head, x = r.stdout.splitlines()[-1].split("; its x at their end: ")
+    assert head == "4 rounds without a fall: agent0 won 3"
+    assert 4.0 < float(x.split("median ")[1].split(",")[0]) < 4.5
