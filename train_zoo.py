@@ -304,8 +304,8 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
     seat, or of a symmetric game's seat agent0 for seat 1, mirrored (envs.symmetry.fold_mirror);
     of this game, or of another whose observation entries of the same name (`Game.obs_names`)
     carry over (envs.policy.transfer_inputs; the others start at zero weight; None: all, in
-    the same places). CheckpointError when it is none of these, its sizes differ, or it
-    shares no entry."""
+    the same places). CheckpointError when it is none of these, its sizes differ, the seat
+    starts facing another way there, or it shares no entry."""
     game = envs.game_class(env_id)
     policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
@@ -322,6 +322,8 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
         policy = fold_mirror(policy, meta["env_id"])
     elif meta["seat"] != f"agent{seat}":
         raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
+    if src.starts[seat][3] != game.starts[seat][3]:  # observations are in world axes: a policy knows one heading
+        raise CheckpointError(f"{path!r}: seat agent{seat} of {meta['env_id']} starts facing another way than in {env_id}")
     if src is game or (src.obs_names is not None and src.obs_names == game.obs_names):
         return policy, None
     if src.obs_names is None or game.obs_names is None:

@@ -83,6 +83,11 @@ def test_init_policy_maps_a_runtogoal_runner_onto_youshallnotpass_seats(rtg_runn
         tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, (64, 64))
     with pytest.raises(CheckpointError, match="act_dim 17, but 8"):
         tz.init_policy(rtg_runner, "SumoAnts-v0", 0, 8, HIDDEN)
+    ysnp = envs.game_class("YouShallNotPassHumans-v0")
+    monkeypatch.setattr(ysnp, "starts", (ysnp.starts[0], (*ysnp.starts[1][:3], 0.0)))  # the runner facing +x
+    with pytest.raises(CheckpointError, match="starts facing another way"):
+        tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+    monkeypatch.undo()
     monkeypatch.setattr(envs.game_class("YouShallNotPassHumans-v0"), "obs_names", None)  # unnamed entries
     with pytest.raises(CheckpointError, match="not named as"):
         tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
