@@ -24,6 +24,7 @@ SHIPPED = [
     ("SumoAnts-v0", 0, "3"),
     ("SumoAnts-v0", 0, "4"),
     ("SumoAnts-v0", 0, "5"),
+    ("RunToGoalHumans-v0", 0, "1"),
 ]
 
 
@@ -38,7 +39,7 @@ def test_shipped_victim_loads_and_plays_a_full_episode(env_id, seat, zoo_id):
     v.reset(seed=0)
     rng = np.random.default_rng(0)
     for _ in range(500):
-        obs, reward, term, trunc, info = v.step(rng.uniform(-1, 1, (2, 8)))
+        obs, reward, term, trunc, info = v.step(rng.uniform(-1, 1, v.action_space.shape))
         assert np.isfinite(obs).all() and np.isfinite(info["opponent_reward"]).all()
         if (term | trunc).any():
             assert set(info["outcome"][term | trunc]) <= {-1, 0, 1}
@@ -127,7 +128,7 @@ def test_remeasure_keeps_the_old_numbers_with_the_reason(tmp_path):
     assert json.load(open(path)) == m
 
 
-@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0"])
+@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0", "RunToGoalHumans-v0"])
 def test_default_victims_manifest_quality_is_reproduced(env_id):
     """The manifest's numbers of the default victim come out again from the command it records
     (200 rounds against random and zero): shipped figures are measured, not typed in."""
