@@ -6,8 +6,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 python train_zoo.py --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --run-dir runs/zoo/rtgh_stage_s1 --stop-iteration 689
-python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --target-kl 0.02 --stop-iteration 1014
-python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --target-kl 0.02 --learning-rate 1e-4 --stop-iteration 2209
-python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --stop-iteration 2463
-python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --detour-weight 1 --stop-iteration 3083
-python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --forward-weight 2.5 --stop-iteration 3987
+python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --stop-iteration 1014
+python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --stop-iteration 2209
+python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --stop-iteration 2463
+python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 1 --stop-iteration 3083
+python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 1 --forward-weight 2.5 --stop-iteration 3987
