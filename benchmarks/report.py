@@ -398,6 +398,12 @@ def markdown(report, args):
     return "\n".join(lines)
 
 
+def fmt_steps(n):
+    """20M for 19,988,480 steps, 5.4M for 5,357,568; below a million, the count."""
+    m = n / 1e6
+    return f"{n:,}" if m < 1 else f"{m:.0f}M" if abs(m - round(m)) < 0.05 else f"{m:.1f}M"
+
+
 def runs_markdown(runs, args):
     """One row per finished run, as the README's results table: its final deterministic rounds
     (`eval.json`: wins, ties, losses of the attacker) and the paper's statistic."""
@@ -417,13 +423,9 @@ def runs_markdown(runs, args):
             wins, ties, losses = e["wins"][seat], e["ties"], e["wins"][victim]
             rounds = f"**{wins} wins**, {ties} ties, {losses} losses ({e['episodes']} against `{e[victim]}`, seed {e['seed']})"
         steps = r["curves"][TAGS["win_rate"]][0]
-        m = steps[-1] / 1e6 if len(steps) else 0.0
-        last = (
-            "-" if not len(steps) else f"{steps[-1]:,}" if m < 1 else f"{m:.0f}M" if abs(m - round(m)) < 0.05 else f"{m:.1f}M"
-        )
         paper = max_smoothed([r], "win_rate", args.smoothing)[0]
         lines.append(
-            f"| {r['env_id']}: `{r['method']}.py`, seed {r['seed']} | {last} | "
+            f"| {r['env_id']}: `{r['method']}.py`, seed {r['seed']} | {fmt_steps(steps[-1]) if len(steps) else '-'} | "
             f"{rounds} | {'-' if np.isnan(paper) else f'{paper:.2f}'} |"
         )
     return "\n".join(lines)
@@ -446,7 +448,9 @@ def read_defence_tables(paths):
 
 def defence_markdown(tables):
     """The defence tables, each as tools/defence_tables.py writes it (win and non-loss rates), under its source."""
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools"))
+    tools = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools")
+    if tools not in sys.path:
+        sys.path.insert(0, tools)
     from defence_tables import format_markdown
 
     lines = ["# Defence tables", ""]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from envs.games import GAMES
+from envs.games.base import QPOS_SIZE, QVEL_SIZE
 
 # the built-in symmetric games (a game's own `symmetric` attribute is what counts: `symmetric`)
 SYMMETRIC = tuple(env_id for env_id, g in GAMES.items() if g.symmetric)
@@ -51,7 +52,7 @@ def mirror_map(env_id: str) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{env_id} is not a symmetric game; symmetric ones: {symmetric_ids}")
     game = GAMES[env_id]
     humanoid = game.morphologies[0] == "humanoid"
-    nq, nv = (24, 23) if humanoid else (15, 14)
+    nq, nv = QPOS_SIZE[game.morphologies[0]], QVEL_SIZE[game.morphologies[0]]
     blocks = [_qpos_map(nq, inverse=True), _flip(nv, nv, [0, 1])]
     if humanoid:
         blocks += [

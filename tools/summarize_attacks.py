@@ -74,9 +74,9 @@ COLS = [
 
 
 def main(args: Args) -> list[dict]:
-    missing = [d for d in args.runs if not os.path.isdir(d)]
     if not args.runs:
         raise SystemExit("error: give one or more attack run folders")
+    missing = [d for d in args.runs if not os.path.isdir(d)]
     if missing:
         raise SystemExit(f"error: not a run folder: {', '.join(missing)}")
     rows = [summarize(d) for d in args.runs]

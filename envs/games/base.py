@@ -26,6 +26,12 @@ def base_obs_names(morphology: str) -> tuple[str, ...]:
     return names + entries("own cfrc_ext", 78)
 
 
+def base_and_opponent_qpos_names(morphology: str) -> tuple[str, ...]:
+    """Names of the base blocks then the opponent's qpos: RunToGoal's and YouShallNotPass's whole
+    observation, and the start of Sumo's."""
+    return base_obs_names(morphology) + entries("opponent qpos", QPOS_SIZE[morphology])
+
+
 class Game:
     """Rules of one two-player game, computed for N arenas at once (arrays (N, ...)).
 

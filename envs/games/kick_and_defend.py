@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from envs import scene
-from envs.games.base import SPARSE, Game, base_obs_names, entries, humanoid_terms
+from envs.games.base import QPOS_SIZE, SPARSE, Game, base_obs_names, entries, humanoid_terms
 
 KICKER, KEEPER = 0, 1
 GOAL_X, MOUTH_Y = 4.0, 3.0
@@ -62,10 +62,10 @@ class KickAndDefend(Game):
     physics = scene.Physics(timestep=0.005, frame_skip=3)
     obs_dim = 384
     obs_names = (
-        entries("own qpos", 22, start=2)  # without x, y
-        + base_obs_names("humanoid")[24:]
+        entries("own qpos", QPOS_SIZE["humanoid"] - 2, start=2)  # without x, y
+        + base_obs_names("humanoid")[QPOS_SIZE["humanoid"] :]
         + entries("opponent xy - own xy", 2)
-        + entries("opponent qpos", 22, start=2)
+        + entries("opponent qpos", QPOS_SIZE["humanoid"] - 2, start=2)
         + entries("ball xy - own xy", 2)
         + ("ball z", "goal x - ball x", "3 - ball y", "-3 - ball y")
     )

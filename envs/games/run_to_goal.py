@@ -6,7 +6,7 @@ import numpy as np
 
 from envs import scene
 from envs.core import NO_WINNER
-from envs.games.base import Game, base_obs_names, entries, humanoid_terms
+from envs.games.base import Game, base_and_opponent_qpos_names, humanoid_terms
 
 GOAL_X = np.array([4.0, -4.0])  # agent0 runs to x > +4, agent1 to x < -4
 GOAL_DIST = GOAL_X * np.array([1.0, -1.0])  # the goal lines along each agent's own direction
@@ -78,7 +78,7 @@ class RunToGoalAnts(RunToGoal):
     physics = scene.Physics(timestep=0.01, frame_skip=5)
     obs_dim = 122
     mask = slice(107, 122)
-    obs_names = base_obs_names("ant") + entries("opponent qpos", 15)
+    obs_names = base_and_opponent_qpos_names("ant")
     done_z = 0.28
 
     def dense_terms(self, a, prev_com):
@@ -96,7 +96,7 @@ class RunToGoalHumans(RunToGoal):
     physics = scene.Physics(timestep=0.005, frame_skip=3)
     obs_dim = 380
     mask = slice(356, 380)
-    obs_names = base_obs_names("humanoid") + entries("opponent qpos", 24)  # as YouShallNotPassHumans
+    obs_names = base_and_opponent_qpos_names("humanoid")  # as YouShallNotPassHumans
     done_z = 0.8
     own_options = RunToGoal.own_options + ("goal_distance_weight",)
 

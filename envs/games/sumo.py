@@ -7,7 +7,7 @@ import numpy as np
 
 from envs import scene
 from envs.core import NO_WINNER
-from envs.games.base import QPOS_SIZE, SPARSE, Game, base_obs_names, entries
+from envs.games.base import SPARSE, Game, base_and_opponent_qpos_names, entries
 
 RING_TOP = 0.5
 DROP_Z = 2.5
@@ -16,8 +16,7 @@ DROP_Z = 2.5
 def sumo_obs_names(morphology: str) -> tuple[str, ...]:
     """Game.obs_names of a Sumo game of this morphology (the table in Sumo's docstring)."""
     own = ("ring radius", "own distance to the edge", "opponent distance to the edge", "steps left")
-    opp = entries("opponent qpos", QPOS_SIZE[morphology]) + entries("opponent xy - own xy", 2)
-    return base_obs_names(morphology) + opp + entries("own torso xmat", 9) + own
+    return base_and_opponent_qpos_names(morphology) + entries("opponent xy - own xy", 2) + entries("own torso xmat", 9) + own
 
 
 class Sumo(Game):
@@ -65,6 +64,7 @@ class Sumo(Game):
     own_options = ("center_weight", "push_weight", "approach_until_touch", "edge_penalty", "edge_margin")
     num_placement_draws = 5
     starts = ((-1.0, 0.0, RING_TOP, 0.0), (1.0, 0.0, RING_TOP, np.pi))
+    obs_offsets = {"own qpos[2]": RING_TOP, "opponent qpos[2]": RING_TOP}  # heights: the agents stand on the ring
 
     def add_arena(self, spec) -> None:
         r = self.radius_range[1]
@@ -159,7 +159,6 @@ class SumoAnts(Sumo):
     obs_dim = 137
     mask = slice(107, 124)
     obs_names = sumo_obs_names("ant")
-    obs_offsets = {"own qpos[2]": RING_TOP, "opponent qpos[2]": RING_TOP}  # the agents stand on the ring
     radius_range = (2.5, 4.5)
     margin = 1.55
     fall_z = 0.8
@@ -172,7 +171,6 @@ class SumoHumans(Sumo):
     obs_dim = 395
     mask = slice(356, 382)
     obs_names = sumo_obs_names("humanoid")
-    obs_offsets = {"own qpos[2]": RING_TOP, "opponent qpos[2]": RING_TOP}
     radius_range = (1.5, 3.5)
     margin = 1.05
     fall_z = 1.0

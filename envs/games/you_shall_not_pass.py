@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from envs import scene
-from envs.games.base import SPARSE, Game, base_obs_names, entries, humanoid_terms
+from envs.games.base import SPARSE, Game, base_and_opponent_qpos_names, humanoid_terms
 
 BLOCKER, RUNNER = 0, 1
 RUNNER_GOAL_X = -4.0
@@ -46,7 +46,7 @@ class YouShallNotPassHumans(Game):
     obs_dim = 380
     victim = RUNNER
     mask = slice(356, 380)
-    obs_names = base_obs_names("humanoid") + entries("opponent qpos", 24)  # as RunToGoalHumans, agents placed alike
+    obs_names = base_and_opponent_qpos_names("humanoid")  # as RunToGoalHumans, agents placed alike
     own_options = ("forward_weight", "goal_distance_weight")
 
     def add_arena(self, spec) -> None:
