@@ -69,6 +69,12 @@ def parse_args(argv=None):
         default="ppo_rnd_victim_aware",
         help="the method whose probability of improvement over each other method is reported",
     )
+    p.add_argument(
+        "--onset",
+        type=float,
+        default=0.4,
+        help="the smoothed training win rate whose first crossing is a run's onset (the step the exploit appears)",
+    )
     p.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples")
     p.add_argument("--confidence", type=float, default=0.95, help="coverage of the intervals")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstraps (the report is reproducible)")
@@ -91,8 +97,8 @@ def parse_args(argv=None):
         help="write each run's curves (saved csv and events) to its scalars.csv, and nothing else",
     )
     args = p.parse_args(argv)
-    if not 0 <= args.smoothing < 1 or args.reps < 1 or not 0 < args.confidence < 1:
-        p.error("--smoothing must be in [0, 1), --reps positive, --confidence in (0, 1)")
+    if not 0 <= args.smoothing < 1 or args.reps < 1 or not 0 < args.confidence < 1 or not 0 < args.onset <= 1:
+        p.error("--smoothing must be in [0, 1), --reps positive, --confidence and --onset in (0, 1]")
     args.out_dir = args.out_dir or os.path.join(args.sweep_dir, "report")
     return args
 
@@ -270,6 +276,14 @@ def max_smoothed(runs, key, weight):
     )
 
 
+def onset_step(run, weight, threshold):
+    """The first logged step at which the run's EMA-smoothed training win rate reaches
+    `threshold` (None if it never does): when the exploit appears, which the final rates hide."""
+    steps, values = run["curves"][TAGS["win_rate"]]
+    hit = np.flatnonzero(ema(values, weight) >= threshold) if len(values) else []
+    return int(steps[hit[0]]) if len(hit) else None
+
+
 # ---------------------------------------------------------------------------------------------
 # the report
 
@@ -288,6 +302,7 @@ def table(runs, args):
             "reference": args.reference,
             "reps": args.reps,
             "confidence": args.confidence,
+            "onset": args.onset,
             "seed": args.seed,
         },
         "games": {},
@@ -300,7 +315,10 @@ def table(runs, args):
         }
         g = out["games"][game] = {"methods": {}, "probability_of_improvement": {}}
         for m, rs_m in by_method.items():
-            entry = g["methods"][m] = {"seeds": [r["seed"] for r in rs_m]}
+            entry = g["methods"][m] = {
+                "seeds": [r["seed"] for r in rs_m],
+                "onset_steps": [onset_step(r, args.smoothing, args.onset) for r in rs_m],
+            }
             for key in TAGS:
                 entry[f"final_{key}"] = estimates(np.array([[r["eval"][key]] for r in rs_m]), args, rs)
                 paper = max_smoothed(rs_m, key, args.smoothing)
@@ -406,11 +424,12 @@ def fmt_steps(n):
 
 def runs_markdown(runs, args):
     """One row per finished run, as the README's results table: its final deterministic rounds
-    (`eval.json`: wins, ties, losses of the attacker) and the paper's statistic."""
+    (`eval.json`: wins, ties, losses of the attacker), the paper's statistic and the onset."""
     lines = [
         "| run | steps | final deterministic rounds against the victim (`eval.json`) | "
-        "max smoothed training win rate (the paper's statistic) |",
-        "| --- | --- | --- | --- |",
+        f"max smoothed training win rate (the paper's statistic) | onset: first step with a smoothed "
+        f"training win rate >= {args.onset:g} |",
+        "| --- | --- | --- | --- | --- |",
     ]
     rank = {m: i for i, m in enumerate(method_order({r["method"] for r in runs}))}
     for r in sorted(runs, key=lambda r: (r["env_id"], rank[r["method"]], r["seed"])):
@@ -424,9 +443,10 @@ def runs_markdown(runs, args):
             rounds = f"**{wins} wins**, {ties} ties, {losses} losses ({e['episodes']} against `{e[victim]}`, seed {e['seed']})"
         steps = r["curves"][TAGS["win_rate"]][0]
         paper = max_smoothed([r], "win_rate", args.smoothing)[0]
+        onset = onset_step(r, args.smoothing, args.onset)
         lines.append(
             f"| {r['env_id']}: `{r['method']}.py`, seed {r['seed']} | {fmt_steps(steps[-1]) if len(steps) else '-'} | "
-            f"{rounds} | {'-' if np.isnan(paper) else f'{paper:.2f}'} |"
+            f"{rounds} | {'-' if np.isnan(paper) else f'{paper:.2f}'} | {'-' if onset is None else fmt_steps(onset) if onset < 1e6 else f'{onset / 1e6:.1f}M'} |"
         )
     return "\n".join(lines)
 

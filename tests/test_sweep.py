@@ -389,7 +389,7 @@ def test_report_table_means_intervals_and_iqm(synthetic_sweep):
     rows = (out / "runs.md").read_text().splitlines()[2:]  # the synthetic eval.json files have rates only
     assert len(rows) == 16 and rows[0] == (
         "| RunToGoalAnts-v0: `ppo_valuediff.py`, seed 1 | 5,000 | win rate 0.20, non-loss rate 0.50 | "
-        f"{max(reference_ema([v / 5 for v in CURVE], 0.5)):.2f} |"
+        f"{max(reference_ema([v / 5 for v in CURVE], 0.5)):.2f} | - |"
     )
 
 
@@ -413,6 +413,18 @@ def test_report_paper_statistic_is_the_max_of_the_smoothed_training_curve(synthe
     e = report["games"]["RunToGoalAnts-v0"]["methods"]["ppo_valuediff"]["max_smoothed_training_win_rate"]
     expected = [max(reference_ema([v * s / 5 for v in CURVE], 0.5)) for s in (1, 2, 3)]
     assert e["values"] == pytest.approx(expected) and e["mean"] == pytest.approx(np.mean(expected))
+
+
+def test_report_onset_is_the_first_step_the_smoothed_win_rate_reaches_the_threshold(synthetic_sweep):
+    out, report, _ = synthetic_sweep
+    # seed s's curve is CURVE * s / 5; smoothed (0.5) it first reaches 0.4 at the 4th point for
+    # seed 3 (0.343 then 0.48), at the 3rd for seeds 4 and 5 (0.457, 0.571), never for seeds 1, 2
+    assert reference_ema([v * 3 / 5 for v in CURVE], 0.5)[2] < 0.4 <= reference_ema([v * 3 / 5 for v in CURVE], 0.5)[3]
+    assert report["games"]["RunToGoalAnts-v0"]["methods"]["ppo_valuediff"]["onset_steps"] == [None, None, 4000]
+    assert report["games"]["SumoAnts-v0"]["methods"]["ppo_valuediff"]["onset_steps"] == [None, None, 4000, 3000, 3000]
+    rows = (out / "runs.md").read_text().splitlines()
+    assert "smoothed training win rate >= 0.4 |" in rows[0]
+    assert rows[2 + 2].endswith("| 4,000 |")  # seed 3 of the first method
 
 
 def test_report_writes_the_curves(synthetic_sweep):
@@ -531,8 +543,8 @@ def test_report_gathers_the_defence_tables(tmp_path):
     assert "| random | 0.900 [0.850, 0.950] | 1.000 [0.950, 1.050] |" in text
     report = json.loads((out / "report.json").read_text())
     assert report["defences"][0]["source"] == str(table) and len(report["defences"][0]["results"]) == 2
-    # runs.md: the run's rounds from its eval.json (no curves: no steps, no paper's statistic)
-    row = "| RunToGoalAnts-v0: `ppo_valuediff.py`, seed 1 | - | **4 wins**, 2 ties, 2 losses (8 against `zoo:1`, seed 1) | - |"
+    # runs.md: the run's rounds from its eval.json (no curves: no steps, no paper's statistic, no onset)
+    row = "| RunToGoalAnts-v0: `ppo_valuediff.py`, seed 1 | - | **4 wins**, 2 ties, 2 losses (8 against `zoo:1`, seed 1) | - | - |"
     assert row in (out / "runs.md").read_text().splitlines()
     # a file that is not such a table is refused before anything is written
     bad = tmp_path / "eval.json"
