@@ -17,6 +17,7 @@ def test_where_it_falls_reports_each_first_fall():
     rows = [line.split() for line in r.stdout.splitlines()[1:-1]]
     assert [row[:2] for row in rows] == [["0", "1"], ["1", "1"], ["2", "1"]]
     assert all(float(row[3]) > float(row[2]) for row in rows)  # agent1 starts at +x of agent0
+    assert all(float(row[4]) < 0.5 for row in rows)  # |y0 - y1|: both start on the line y = 0 (the reset noise aside)
     assert r.stdout.splitlines()[-1] == ("3 of 3 rounds: agent0 fell, median step 1; 3 of them within 10.0 m of agent1")
 
 
@@ -38,6 +39,11 @@ def test_where_it_falls_reports_the_rounds_without_a_fall():
          "--agent1", "zero", "--arenas", "4", "--low-z", "-1"],
         cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
-    head, x = r.stdout.splitlines()[-1].split("; its x at their end: ")
+    lines = r.stdout.splitlines()
+    head, x = lines[-2].split("; its x at their end: ")
     assert head == "4 rounds without a fall: agent0 won 3"
     assert 4.0 < float(x.split("median ")[1].split(",")[0]) < 4.5
+    # each winner got past the opponent, aside of it (|y0 - y1| > 0), within the goal lines
+    head, dy = lines[-1].split(", |y0 - y1| as it did: min ")
+    assert head in ("3 of them got past agent1", "4 of them got past agent1")
+    assert all(0 < float(v.split()[-1]) < 5 for v in dy.split(", "))  # the goal lines are 10 m long
