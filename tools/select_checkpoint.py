@@ -78,7 +78,9 @@ def main(args: Args) -> dict:
         rows.append(row)
         print(
             f"{spec}: "
-            + ", ".join(f"{v['wins']} wins {v['ties']} ties {v['losses']} losses against {o}" for o, v in row["against"].items())
+            + ", ".join(
+                f"{v['wins']} wins {v['ties']} ties {v['losses']} losses against {o}" for o, v in row["against"].items()
+            )
             + f"; score {row['score']:.3f}",
             flush=True,
         )
