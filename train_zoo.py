@@ -636,6 +636,7 @@ if __name__ == "__main__":
             opponents.append((g, *group_opponent(o, args.env_id, 1 - seat[g[0]], seed, fixed_cache)))
         outcomes = {"win": 0, "tie": 0, "loss": 0, "fell": 0}
         outcome_by_kind = {}
+        wins_by_role = {}  # asymmetric games: each role's learner on its own (the totals mix them)
         ep_lengths = []
 
         for step in range(args.num_steps):
@@ -694,6 +695,8 @@ if __name__ == "__main__":
                     ep_lengths.append(int(arenas.t[k]))
                     kind = next(name for g, _, name in opponents if k in g)
                     outcome_by_kind.setdefault(kind, []).append(res == "win")
+                    if num_roles == 2:
+                        wins_by_role.setdefault(f"agent{seat[k]}", []).append(res == "win")
                 obs_all = arenas.reset(ids)
 
         # bootstrap value if not done; update obs normaliser with this rollout
@@ -773,7 +776,10 @@ if __name__ == "__main__":
             writer.add_scalar("charts/episodic_length", np.mean(ep_lengths), global_step)
             for kind, wins in outcome_by_kind.items():
                 writer.add_scalar(f"charts/win_rate_vs_{kind}", np.mean(wins), global_step)
+            for role, wins in wins_by_role.items():
+                writer.add_scalar(f"charts/{role}_win_rate", np.mean(wins), global_step)
         kinds = " ".join(f"{k}:{np.mean(v):.2f}({len(v)})" for k, v in sorted(outcome_by_kind.items()))
+        kinds += "".join(f" | {k} win {np.mean(v):.2f}({len(v)})" for k, v in sorted(wins_by_role.items()))
         print(
             f"iter {iteration}/{args.num_iterations} step {global_step} SPS {sps} c {c:.2f} "
             f"episodes {n_ep} (mean length {np.mean(ep_lengths) if n_ep else 0:.0f}) win {outcomes['win']} tie {outcomes['tie']} loss {outcomes['loss']} fell {outcomes['fell']} | {kinds}",

@@ -218,6 +218,14 @@ def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path)
     assert p.returncode == 0, p.stderr[-3000:]
     iters = re.findall(r"^iter (\d+)/(\d+) step (\d+)", p.stdout, re.M)
     assert [tuple(map(int, t)) for t in iters] == [(1, 4, 512), (2, 4, 1024)]
+    # each role's learner has its own tally, and the two add up to the iteration's rounds
+    counted = 0
+    for line in re.findall(r"^iter .*$", p.stdout, re.M):
+        episodes = int(re.search(r"episodes (\d+)", line).group(1))
+        roles = dict(re.findall(r"\| (agent[01]) win [\d.]+\((\d+)\)", line))
+        assert sum(map(int, roles.values())) == episodes, line
+        counted += episodes
+    assert counted > 0
     for seat in (0, 1):
         _, meta = load_policy(str(run_dir / f"policy_agent{seat}.pt"), env_id="KickAndDefend-v0", seat=f"agent{seat}")
         assert meta["training"]["global_step"] == 1024
