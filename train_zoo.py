@@ -299,13 +299,15 @@ def as_flags(names):
     return ", ".join("--" + k.replace("_", "-") for k in names)
 
 
-def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[Policy, int | None]:
-    """(policy, inputs carried over) from the checkpoint at `path`, for `seat` of env_id: of that
-    seat, or of a symmetric game's seat agent0 for seat 1, mirrored (envs.symmetry.fold_mirror);
-    of this game, or of another whose observation entries of the same name (`Game.obs_names`)
-    carry over (envs.policy.transfer_inputs; the others start at zero weight; None: all, in
-    the same places). CheckpointError when it is none of these, its sizes differ, the seat
-    starts facing another way there, or it shares no entry."""
+def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[Policy, int | None, int | None, list]:
+    """(policy, inputs carried over, samples, new inputs) from the checkpoint at `path`, for `seat`
+    of env_id: of that seat, or of a symmetric game's seat agent0 for seat 1, mirrored
+    (envs.symmetry.fold_mirror); of this game, or of another whose observation entries of the
+    same name (`Game.obs_names`) carry over (envs.policy.transfer_inputs; the others, `new
+    inputs`, start at zero weight; carried None: all, in the same places). `samples`: the env
+    steps its run had trained for (what its observation statistics were computed from; None if
+    the checkpoint does not say). CheckpointError when it is none of these, its sizes differ,
+    the seat starts facing another way there, or it shares no entry."""
     game = envs.game_class(env_id)
     policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
@@ -324,14 +326,17 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
         raise CheckpointError(f"{path!r} plays seat {meta['seat']}; seat agent{seat} is needed here")
     if src.starts[seat][3] != game.starts[seat][3]:  # observations are in world axes: a policy knows one heading
         raise CheckpointError(f"{path!r}: seat agent{seat} of {meta['env_id']} starts facing another way than in {env_id}")
+    samples = (meta.get("training") or {}).get("global_step")
+    samples = int(samples) if isinstance(samples, (int, float)) and samples > 0 else None
     if src is game or (src.obs_names is not None and src.obs_names == game.obs_names):
-        return policy, None
+        return policy, None, samples, []
     if src.obs_names is None or game.obs_names is None:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observation entries are not named as {env_id}'s")
     policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names, src.obs_offsets, game.obs_offsets)
     if not carried:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
-    return policy, carried
+    shared = set(src.obs_names)
+    return policy, carried, samples, [j for j, n in enumerate(game.obs_names) if n not in shared]
 
 
 def group_opponent(o, env_id, seat, seed, cache):
@@ -519,17 +524,25 @@ if __name__ == "__main__":
     pools = [[] for _ in range(num_roles)]  # snapshots: Policy state dicts
     global_step, start_iteration = 0, 1
 
-    for r, (policy, carried) in start_policies.items():
+    new_inputs = {}  # role -> the inputs its start policy lacks: they take the first rollout's statistics
+    for r, (policy, carried, samples, new) in start_policies.items():
         sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
         agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
         obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
-        obs_rms[r].count = float(args.num_envs // num_roles * args.num_steps)  # one rollout's weight: adapts, no jump
+        # The statistics are part of the policy: they keep the weight of the samples they came from, as
+        # if that run went on. With a rollout's weight they drifted within ~10 iterations on the new
+        # game's (shorter, falling) rounds, and a walking runner fell at every round with lr 0.
+        rollout = args.num_envs // num_roles * args.num_steps
+        obs_rms[r].count = float(samples or rollout)
+        if new:
+            new_inputs[r] = new
         inputs = (
             ""
             if carried is None
             else f" ({carried} of the game's {game_cls.obs_dim} inputs, by name; the others at zero weight)"
         )
-        print(f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}")
+        weight = f"{samples} samples" if samples else f"one rollout ({rollout} samples; the checkpoint has no step count)"
+        print(f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}; statistics weigh {weight}")
 
     if args.resume:  # load_state and resumed_args checked it: same game, sizes and network
         for r in range(num_roles):
@@ -708,6 +721,9 @@ if __name__ == "__main__":
                 advantages, returns = compute_gae(
                     S["rewards"], S["values"], S["dones"], next_value, next_done[r], args.gamma, args.gae_lambda
                 )
+            if iteration == start_iteration and r in new_inputs:  # this game's own statistics for them
+                new_x = raw_obs[r].reshape(-1, obs_dim)[:, new_inputs[r]]
+                obs_rms[r].mean[new_inputs[r]], obs_rms[r].var[new_inputs[r]] = new_x.mean(0), new_x.var(0)
             obs_rms[r].update(raw_obs[r].reshape(-1, obs_dim))
 
             # flatten the batch

@@ -71,12 +71,13 @@ def test_fold_mirror_acts_on_raw_seat1_obs_as_the_policy_on_their_mirror():
 def test_init_policy_maps_a_runtogoal_runner_onto_youshallnotpass_seats(rtg_runner, monkeypatch):
     tz = load("train_zoo")
     x = seat_obs("YouShallNotPassHumans-v0", 1)
-    runner, carried = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
-    assert carried is None  # the same entries in the same places
+    runner, carried, samples, new = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 1, 17, HIDDEN)
+    assert carried is None and new == []  # the same entries in the same places
+    assert samples is None  # the fixture's checkpoint has no step count
     # the runner plays as the RunToGoalHumans policy plays seat agent1 there (mirrored by the evaluator)
     as_rtg_seat1 = make_opponent(rtg_runner, "RunToGoalHumans-v0", 1)
     np.testing.assert_allclose(runner.act(x), as_rtg_seat1.act(x), atol=1e-5)
-    blocker, _ = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 0, 17, HIDDEN)  # agent0: as saved
+    blocker, *_ = tz.init_policy(rtg_runner, "YouShallNotPassHumans-v0", 0, 17, HIDDEN)  # agent0: as saved
     x0 = seat_obs("YouShallNotPassHumans-v0", 0)
     np.testing.assert_allclose(blocker.act(x0), random_policy(380, 17).act(x0), atol=1e-6)
     with pytest.raises(CheckpointError, match="hidden"):
@@ -108,10 +109,11 @@ def test_init_policy_carries_a_runtogoal_policy_over_to_another_layout_by_entry_
     offsets: Sumo's heights above its ring's floor), with the entries the game lacks at their
     mean: the carried-over weights and statistics are those of the right entries."""
     tz = load("train_zoo")
-    policy, carried = tz.init_policy(rtg_runner, env_id, seat, 17, HIDDEN)
+    policy, carried, _, new = tz.init_policy(rtg_runner, env_id, seat, 17, HIDDEN)
     src, dst = envs.game_class("RunToGoalHumans-v0"), envs.game_class(env_id)
     shared = set(src.obs_names) & set(dst.obs_names)
     assert carried == len(shared) == (380 if env_id.startswith("Sumo") else 376)  # KickAndDefend: no own or opponent x, y
+    assert [dst.obs_names[j] for j in new] == [n for n in dst.obs_names if n not in shared]
     x = seat_obs(env_id, seat)
     played = make_opponent(rtg_runner, "RunToGoalHumans-v0", seat)  # seat 1: mirrored
     values = named_obs(env_id, seat)
@@ -218,3 +220,33 @@ def test_tanh_mean_squashes_both_roles_into_their_bound_and_refuses_a_plain_star
     err = (p.stdout + p.stderr).strip()
     assert p.returncode != 0 and "has no squashed mean, but --tanh-mean is on" in err, err[-1000:]
     assert not (tmp_path / "bad").exists()
+
+
+def test_start_statistics_keep_their_weight_and_new_inputs_take_the_games_own(tmp_path):
+    """The carried observation statistics weigh as many samples as the start policy's run had
+    trained for (with a rollout's weight they drifted, and a walking runner fell at every round
+    with the actor frozen); the inputs the start policy lacks (KickAndDefend's ball) take the
+    first rollout's mean and variance instead of staying at 0 and 1."""
+    start = tmp_path / "rtgh.pt"
+    p0 = random_policy(380, 17)
+    save_policy(str(start), p0, env_id="RunToGoalHumans-v0", seat="agent0", action_bound=0.4, training={"global_step": 10**7})
+    args = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
+    args += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    p = run_script("train_zoo", *args, "--init-policies", str(start), str(start), "--run-dir", str(tmp_path / "kd"))
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "statistics weigh 10000000 samples" in p.stdout
+    state = torch.load(str(tmp_path / "kd" / "state.pt"), weights_only=True)
+    kd, rtg = envs.game_class("KickAndDefend-v0"), envs.game_class("RunToGoalHumans-v0")
+    src = {n: k for k, n in enumerate(rtg.obs_names)}
+    rollout = 4 // 2 * 32
+    for r in (0, 1):
+        rms = state["obs_rms"][r]
+        assert float(rms["count"]) == pytest.approx(10**7 + rollout)
+        mean, var = rms["mean"].numpy(), rms["var"].numpy()
+        start_mean = (p0 if r == 0 else fold_mirror(p0, "RunToGoalHumans-v0")).obs_mean.double().numpy()
+        for j, name in enumerate(kd.obs_names):
+            if name in src:  # moved by at most a rollout's share of the way
+                shift = abs(mean[j] - start_mean[src[name]] - kd.obs_offsets.get(name, 0.0))
+                assert shift < 1e-3 * (1 + abs(start_mean[src[name]])), name
+        ball_z = kd.obs_names.index("ball z")
+        assert 0.0 < mean[ball_z] < 1.0 and var[ball_z] < 0.5  # the ball's own height, not the prior's 0 and 1
