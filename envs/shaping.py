@@ -26,6 +26,10 @@ class GameOptions:
     """multiplier of `reward_forward` (velocity toward the own goal)"""
     goal_distance_weight: float = 1.0
     """multiplier of `reward_goal_distance` (minus the runner's distance to its line)"""
+    ball_distance_weight: float = 1.0
+    """multiplier of KickAndDefend's `reward_ball_distance` (minus the kicker's distance to the ball)"""
+    ball_goal_weight: float = 1.0
+    """multiplier of KickAndDefend's `reward_ball_goal` (minus / plus the ball's distance to the goal line)"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0
@@ -113,6 +117,10 @@ def dense_reward(o, reward, info, prev_com, com, torso_z, dt, touched=None, radi
         dense = dense - (1 - o.forward_weight) * info["reward_forward"]
     if "reward_goal_distance" in info:
         dense = dense - (1 - o.goal_distance_weight) * info["reward_goal_distance"]
+    if "reward_ball_distance" in info:
+        dense = dense - (1 - o.ball_distance_weight) * info["reward_ball_distance"]
+    if "reward_ball_goal" in info:
+        dense = dense - (1 - o.ball_goal_weight) * info["reward_ball_goal"]
     if o.push_weight:  # the other agent's distance from the centre
         push = np.hypot(com[:, ::-1, 0], com[:, ::-1, 1])
         if o.progress_shaping:

@@ -80,6 +80,22 @@ def test_shaping_forward_and_goal_distance_weights():
     np.testing.assert_allclose(dense, 0.25 * forward + survive)
 
 
+def test_shaping_ball_weights():
+    """KickAndDefend's --ball-distance-weight and --ball-goal-weight scale those terms of both seats and nothing else."""
+    args = _options(ball_distance_weight=0.2, ball_goal_weight=0.0, survive_weight=1.0)
+    ball, goal, survive = np.array([[-4.0, 0.0]]), np.array([[-3.0, 3.0]]), np.full((1, 2), 5.0)
+    info = {
+        "reward_sparse": np.zeros((1, 2)),
+        "reward_ctrl": np.zeros((1, 2)),
+        "reward_survive": survive,
+        "reward_ball_distance": ball,
+        "reward_ball_goal": goal,
+    }
+    com = np.zeros((1, 2, 3))
+    dense = shaping.dense_reward(args, ball + goal + survive, info, com, com, np.ones((1, 2)), 0.05)
+    np.testing.assert_allclose(dense, 0.2 * ball + survive)
+
+
 def test_shaping_upright_and_still():
     """--upright-weight pays the torso's up-axis z per step; --still-weight charges the centre of mass's horizontal speed."""
     args = _options(upright_weight=2.0, still_weight=0.5)
@@ -190,6 +206,7 @@ def _play(env_id, options, steps, seed=0):
             dict(forward_weight=0.5, goal_distance_weight=0.0, detour_weight=1.0, detour_radius=1.2, touch_penalty=3.0,
                  upright_weight=2.0, still_weight=0.5, jump_penalty=1.0, jump_z=1.5),
         ),
+        ("KickAndDefend-v0", dict(forward_weight=2.0, ball_distance_weight=0.2, ball_goal_weight=0.5, survive_weight=2.0)),
     ],
 )  # fmt: skip
 def test_a_game_built_with_options_reports_their_dense_reward(env_id, options):

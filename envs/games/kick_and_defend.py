@@ -51,7 +51,10 @@ class KickAndDefend(Game):
 
     Actions and episode steps: docs/arenas.md ("Actions"). Options (envs/shaping.py; defaults:
     the rules): the common ones (docs/arenas.md, "Game options") and `forward_weight` (x the
-    kicker's forward term, 1).
+    kicker's forward term, 1), `ball_distance_weight`, `ball_goal_weight` (x those terms, 1:
+    both are distances of several metres, up to about 7, paid every step, so at weight 1
+    they outweigh the survive bonus of 5 and a kicker trained on the dense reward alone
+    gains by falling early).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -70,7 +73,7 @@ class KickAndDefend(Game):
         + ("ball z", "goal x - ball x", "3 - ball y", "-3 - ball y")
     )
     victim = KICKER
-    own_options = ("forward_weight",)
+    own_options = ("forward_weight", "ball_distance_weight", "ball_goal_weight")
     mask = slice(354, 378)
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
     num_placement_draws = 6
