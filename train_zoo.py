@@ -707,6 +707,8 @@ if __name__ == "__main__":
                     outcomes[res] += 1
                     ep_lengths.append(int(arenas.t[k]))
                     kind = next(name for g, _, name in opponents if k in g)
+                    if num_roles == 2:  # asymmetric games: whose opponent it was
+                        kind = f"agent{seat[k]}_{kind}"
                     outcome_by_kind.setdefault(kind, []).append(res == "win")
                     if num_roles == 2:
                         wins_by_role.setdefault(f"agent{seat[k]}", []).append(res == "win")

@@ -224,6 +224,8 @@ def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path)
         episodes = int(re.search(r"episodes (\d+)", line).group(1))
         roles = dict(re.findall(r"\| (agent[01]) win [\d.]+\((\d+)\)", line))
         assert sum(map(int, roles.values())) == episodes, line
+        for seat, n in roles.items():  # and each role's opponents add up to its rounds
+            assert sum(int(m) for m in re.findall(rf"{seat}_\w+:[\d.]+\((\d+)\)", line)) == int(n), line
         counted += episodes
     assert counted > 0
     for seat in (0, 1):
