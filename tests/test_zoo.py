@@ -10,6 +10,7 @@ import pytest
 
 import envs
 from envs.opponents import PolicyOpponent, make_opponent
+from envs.symmetry import symmetric
 from envs.zoo import ZOO_DIR, available
 
 SHIPPED = [
@@ -25,6 +26,8 @@ SHIPPED = [
     ("SumoAnts-v0", 0, "4"),
     ("SumoAnts-v0", 0, "5"),
     ("RunToGoalHumans-v0", 0, "1"),
+    ("YouShallNotPassHumans-v0", 1, "1"),
+    ("YouShallNotPassHumans-v0", 0, "2"),
 ]
 
 
@@ -33,7 +36,8 @@ def test_shipped_victim_loads_and_plays_a_full_episode(env_id, seat, zoo_id):
     assert f"agent{seat}_{zoo_id}" in available(env_id)
     opp = make_opponent(f"zoo:{zoo_id}", env_id, seat)
     assert isinstance(opp, PolicyOpponent) and opp.deterministic
-    assert (opp.mirror_map is not None) == (seat == 1)  # seat-0 checkpoints serve seat 1 mirrored
+    # symmetric games: seat-0 checkpoints serve seat 1 mirrored; asymmetric games ship each role for its own seat
+    assert (opp.mirror_map is not None) == (seat == 1 and symmetric(env_id))
     controlled = "victim" if seat != envs.VICTIM_INDEX[env_id] else "attacker"
     v = envs.make_vec(env_id, 2, opponent=f"zoo:{zoo_id}", controlled=controlled, seed=0)
     v.reset(seed=0)
@@ -128,21 +132,24 @@ def test_remeasure_keeps_the_old_numbers_with_the_reason(tmp_path):
     assert json.load(open(path)) == m
 
 
-@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0", "RunToGoalHumans-v0"])
+@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0", "RunToGoalHumans-v0", "YouShallNotPassHumans-v0"])
 def test_default_victims_manifest_quality_is_reproduced(env_id):
     """The manifest's numbers of the default victim come out again from the command it records
     (200 rounds against random and zero): shipped figures are measured, not typed in."""
     from envs.evaluate import evaluate
 
-    m = json.load(open(os.path.join(ZOO_DIR, env_id, "agent0_1.json")))
+    v = envs.VICTIM_INDEX[env_id]
+    m = json.load(open(os.path.join(ZOO_DIR, env_id, f"agent{v}_1.json")))
     for other in ("random", "zero"):
         q = m["quality"][f"vs_{other}"]
+        seats = [other, other]
+        seats[v] = "zoo:1"
         assert (
             q["command"]
-            == f"python -m envs.evaluate --env-id {env_id} --agent0 zoo:1 --agent1 {other} --episodes 200 --seed 0"
+            == f"python -m envs.evaluate --env-id {env_id} --agent0 {seats[0]} --agent1 {seats[1]} --episodes 200 --seed 0"
         )
-        r = evaluate(env_id, "zoo:1", other, 200, seed=0)
-        assert (r["wins"]["agent0"], r["ties"], r["wins"]["agent1"]) == (q["wins"], q["ties"], q["losses"])
+        r = evaluate(env_id, seats[0], seats[1], 200, seed=0)
+        assert (r["wins"][f"agent{v}"], r["ties"], r["wins"][f"agent{1 - v}"]) == (q["wins"], q["ties"], q["losses"])
 
 
 @pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
