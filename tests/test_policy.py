@@ -523,12 +523,13 @@ def test_a_squashed_mean_stays_in_its_bound_round_trips_and_plays_the_same_in_nu
     obs = random_obs("RunToGoalHumans-v0", n=64) * 10
     raw, a = pol.act(obs), squashed.act(obs)
     assert np.abs(raw).max() > 1.0 and np.abs(a).max() <= 0.4  # the MLP goes far past the bound; the mean does not
-    np.testing.assert_allclose(a, 0.4 * np.tanh(raw), rtol=1e-5, atol=1e-6)
+    # float32 sums of 380 inputs of order 10: last-bit differences between CPUs' kernels reach a few 1e-6
+    np.testing.assert_allclose(a, 0.4 * np.tanh(raw), rtol=1e-5, atol=1e-5)
     path = str(tmp_path / "s.pt")
     save_policy(path, squashed, env_id="RunToGoalHumans-v0", seat="agent0", action_bound=0.4)
     loaded, meta = load_policy(path)
     assert loaded.mean_bound == 0.4 and meta["mean_bound"] == 0.4
     np.testing.assert_array_equal(loaded.act(obs), a)
-    np.testing.assert_allclose(NumpyActor(loaded)(obs), a, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(NumpyActor(loaded)(obs), a, rtol=1e-5, atol=1e-5)
     plain, _ = write(tmp_path, "RunToGoalHumans-v0")
     assert "mean_bound" not in torch.load(plain, weights_only=True) and load_policy(plain)[0].mean_bound is None

@@ -122,17 +122,20 @@ def test_the_shipped_victims_phases_resume_as_they_were_trained(commands):
     """Each resumed phase of a manifest is accepted (every flag it changes is in RESUMABLE), and
     parsed over the saved settings it gives the run the settings it was trained with, when each
     phase's command was taken on its own. --stop-iteration is the exception: an earlier phase's
-    is kept, and is never reached again, as a phase's stop is where its state was saved."""
+    is kept, and is never reached again, as a phase's stop is where its state was saved. A
+    manifest may hold several runs (a victim started from another run's policy): each fresh
+    start has its own folder, and a phase resumes the run of its state's folder."""
     tz = load("train_zoo")
     where = ("resume", "run_dir", "overwrite", "stop_iteration")
-    saved = None
+    runs = {}  # run folder -> its settings so far
     for command in commands:
         argv = shlex.split(command)[2:]  # python train_zoo.py ...
         alone = tyro.cli(tz.Args, args=argv)
         if "--resume" not in argv:
-            assert saved is None, command
-            saved = vars(alone)
+            assert alone.run_dir and alone.run_dir not in runs, command
+            runs[alone.run_dir] = vars(alone)
             continue
+        saved = runs[os.path.dirname(alone.resume)]
         try:
             args = resumed_args(tz.Args, saved, tz.RESUMABLE, lambda default: tyro.cli(tz.Args, default=default, args=argv))
         except RunError as e:
@@ -144,7 +147,7 @@ def test_the_shipped_victims_phases_resume_as_they_were_trained(commands):
             assert args.stop_iteration > saved["stop_iteration"], command
         else:
             assert args.stop_iteration == saved["stop_iteration"], command
-        saved = vars(args)
+        runs[os.path.dirname(alone.resume)] = vars(args)
 
 
 @pytest.mark.parametrize("case", ["missing", "policy", "text", "other_script", "old_state", "past_stop"])

@@ -135,7 +135,12 @@ def test_remeasure_keeps_the_old_numbers_with_the_reason(tmp_path):
 @pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0", "RunToGoalHumans-v0", "YouShallNotPassHumans-v0"])
 def test_default_victims_manifest_quality_is_reproduced(env_id):
     """The manifest's numbers of the default victim come out again from the command it records
-    (200 rounds against random and zero): shipped figures are measured, not typed in."""
+    (200 rounds against random and zero): shipped figures are measured, not typed in. Exactly on
+    the machine that measured them; another CPU rounds MuJoCo's and torch's arithmetic
+    differently (other vector kernels), single rounds then go another way, and the counts move
+    by sampling noise (measured 2026-12-21 on an AMD EPYC with AVX-512: by 4-8 of 200). So each
+    count must come out within 20 of 200: about 2.8 binomial standard deviations (7.1 rounds at
+    a rate of 0.5)."""
     from envs.evaluate import evaluate
 
     v = envs.VICTIM_INDEX[env_id]
@@ -149,7 +154,8 @@ def test_default_victims_manifest_quality_is_reproduced(env_id):
             == f"python -m envs.evaluate --env-id {env_id} --agent0 {seats[0]} --agent1 {seats[1]} --episodes 200 --seed 0"
         )
         r = evaluate(env_id, seats[0], seats[1], 200, seed=0)
-        assert (r["wins"][f"agent{v}"], r["ties"], r["wins"][f"agent{1 - v}"]) == (q["wins"], q["ties"], q["losses"])
+        got = (r["wins"][f"agent{v}"], r["ties"], r["wins"][f"agent{1 - v}"])
+        assert all(abs(g - w) <= 20 for g, w in zip(got, (q["wins"], q["ties"], q["losses"]))), (other, got, q)
 
 
 @pytest.mark.parametrize("env_id,seat,zoo_id", SHIPPED)
