@@ -649,7 +649,6 @@ if __name__ == "__main__":
             opponents.append((g, *group_opponent(o, args.env_id, 1 - seat[g[0]], seed, fixed_cache)))
         outcomes = {"win": 0, "tie": 0, "loss": 0, "fell": 0}
         outcome_by_kind = {}
-        wins_by_role = {}  # asymmetric games: each role's learner on its own (the totals mix them)
         ep_lengths = []
 
         for step in range(args.num_steps):
@@ -710,8 +709,6 @@ if __name__ == "__main__":
                     if num_roles == 2:  # asymmetric games: whose opponent it was
                         kind = f"agent{seat[k]}_{kind}"
                     outcome_by_kind.setdefault(kind, []).append(res == "win")
-                    if num_roles == 2:
-                        wins_by_role.setdefault(f"agent{seat[k]}", []).append(res == "win")
                 obs_all = arenas.reset(ids)
 
         # bootstrap value if not done; update obs normaliser with this rollout
@@ -784,6 +781,9 @@ if __name__ == "__main__":
 
         # TRY NOT TO MODIFY: record rewards for plotting purposes
         n_ep = sum(outcomes.values())
+        wins_by_role = {}  # asymmetric games: each role's learner on its own (the totals mix them)
+        for kind, wins in outcome_by_kind.items() if num_roles == 2 else ():
+            wins_by_role.setdefault(kind.split("_", 1)[0], []).extend(wins)  # the kinds are agent<seat>_<kind>
         sps = int((global_step - step_at_start) / (time.time() - start_time))
         writer.add_scalar("charts/learning_rate", optimizers[0].param_groups[0]["lr"], global_step)
         writer.add_scalar("charts/dense_coef", c, global_step)
