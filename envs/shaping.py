@@ -30,6 +30,8 @@ class GameOptions:
     """multiplier of KickAndDefend's `reward_ball_distance` (minus the kicker's distance to the ball)"""
     ball_goal_weight: float = 1.0
     """multiplier of KickAndDefend's `reward_ball_goal` (minus / plus the ball's distance to the goal line)"""
+    ball_progress: bool = False
+    """KickAndDefend's two ball terms pay their change per second instead of their level (potential-based)"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0
@@ -99,14 +101,17 @@ def detour(com, dirs, r):
     return np.where((px < 0) & (arc > 0), np.sqrt(d * d - r * r) + r * arc + px, 0.0)
 
 
-def dense_reward(o, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None, up=None):
+def dense_reward(
+    o, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None, up=None, rates=None
+):
     """(N, 2) dense reward of both seats under the options `o`: the game's terms re-weighted, plus the extra terms.
 
     reward: the step's reward (outcome + the rules' dense reward); info: its terms. Sumo: touched
     (N,), whether the agents had touched before this step (approach_until_touch); radius (N,), the
     ring's radius (edge_penalty). RunToGoal: dirs (2,), each seat's goal direction along x
     (detour_weight); touching (N,), whether the agents touch at this step (touch_penalty). up
-    (N, 2): the z component of each torso's up axis (upright_weight).
+    (N, 2): the z component of each torso's up axis (upright_weight). KickAndDefend: rates, the
+    change per second of its ball terms over this step, by name (ball_progress).
     """
     # reward - sparse is the game's whole dense reward (its reward_move); reward_ctrl is the control cost, >= 0
     dense = reward - info["reward_sparse"] + (1 - o.ctrl_weight) * info["reward_ctrl"]
@@ -121,6 +126,9 @@ def dense_reward(o, reward, info, prev_com, com, torso_z, dt, touched=None, radi
         dense = dense - (1 - o.ball_distance_weight) * info["reward_ball_distance"]
     if "reward_ball_goal" in info:
         dense = dense - (1 - o.ball_goal_weight) * info["reward_ball_goal"]
+    if o.ball_progress:  # a level term pays every step the ball is far; its change pays the kick (and the approach)
+        for name, w in (("reward_ball_distance", o.ball_distance_weight), ("reward_ball_goal", o.ball_goal_weight)):
+            dense = dense + w * (np.where(info["unstable"][:, None], 0.0, rates[name]) - info[name])
     if o.push_weight:  # the other agent's distance from the centre
         push = np.hypot(com[:, ::-1, 0], com[:, ::-1, 1])
         if o.progress_shaping:

@@ -96,6 +96,39 @@ def test_shaping_ball_weights():
     np.testing.assert_allclose(dense, 0.2 * ball + survive)
 
 
+def test_ball_progress_pays_the_change_of_the_ball_terms():
+    """KickAndDefend's ball_progress: each ball term pays its change per second instead of its level, so over a
+    stretch of steps the extra pay telescopes to weight x (last level - level at the reset); the keeper's
+    ball-goal term the opposite of the kicker's."""
+    cls, n = envs.game_class("KickAndDefend-v0"), 3
+    plain, shaped = (
+        Arenas(cls(), n, nthread=1),
+        Arenas(cls(ball_progress=True, ball_distance_weight=1.0, ball_goal_weight=2.0), n, nthread=1),
+    )
+    for a in (plain, shaped):
+        a.seed([1, 2, 3])
+        a.reset()
+
+    def levels(a):  # the rules' ball terms at the arenas' state: kicker's -distance to the ball, -(goal x - ball x)
+        ball = a.qpos[:, a.game.ball_q : a.game.ball_q + 2]
+        return -np.linalg.norm(a.com[:, 0, :2] - ball, axis=1), ball[:, 0] - 4.0
+
+    (dist0, goal0), paid, rng = levels(plain), np.zeros((n, 2)), np.random.default_rng(0)
+    for _ in range(15):
+        acts = [rng.uniform(-0.4, 0.4, (n, d)) for d in plain.act_dims]
+        _, _, term, trunc, info = plain.step(*acts)
+        _, _, _, _, info2 = shaped.step(*acts)
+        assert not (term | trunc).any()
+        # shaped = plain - level + weight x rate, for each ball term
+        paid += (
+            info2["reward_move"] - info["reward_move"] + info["reward_ball_distance"] + info["reward_ball_goal"]
+        ) * plain.physics.dt
+    dist1, goal1 = levels(plain)
+    assert np.abs(goal1 - goal0).min() > 1e-4 and np.abs(dist1 - dist0).min() > 1e-3  # both terms moved
+    np.testing.assert_allclose(paid[:, 0], 1.0 * (dist1 - dist0) + 2.0 * (goal1 - goal0), atol=1e-9)
+    np.testing.assert_allclose(paid[:, 1], -2.0 * (goal1 - goal0), atol=1e-9)
+
+
 def test_shaping_upright_and_still():
     """--upright-weight pays the torso's up-axis z per step; --still-weight charges the centre of mass's horizontal speed."""
     args = _options(upright_weight=2.0, still_weight=0.5)

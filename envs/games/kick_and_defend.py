@@ -54,7 +54,9 @@ class KickAndDefend(Game):
     kicker's forward term, 1), `ball_distance_weight`, `ball_goal_weight` (x those terms, 1:
     both are distances of several metres, up to about 7, paid every step, so at weight 1
     they outweigh the survive bonus of 5 and a kicker trained on the dense reward alone
-    gains by falling early).
+    gains by falling early), `ball_progress` (those two terms pay their change per second
+    instead of their level, potential-based: the kicker is paid for closing in on the ball and
+    for the ball's speed toward the goal, the keeper the opposite of the latter; False).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -73,7 +75,7 @@ class KickAndDefend(Game):
         + ("ball z", "goal x - ball x", "3 - ball y", "-3 - ball y")
     )
     victim = KICKER
-    own_options = ("forward_weight", "ball_distance_weight", "ball_goal_weight")
+    own_options = ("forward_weight", "ball_distance_weight", "ball_goal_weight", "ball_progress")
     mask = slice(354, 378)
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
     num_placement_draws = 6
@@ -103,6 +105,7 @@ class KickAndDefend(Game):
         self.ball_q = int(a.model.jnt_qposadr[jnt.id])
         self.ball_v = int(a.model.jnt_dofadr[jnt.id])
         self.ball_touched = np.zeros(a.n, dtype=bool)
+        self.prev_ball = np.zeros((a.n, 3))  # the ball before the step being judged (ball_progress)
 
     def place(self, a, ids, qpos, qvel, u) -> None:
         self.set_xy(a, qpos, KICKER, -3.5 + 3.0 * u[:, 0], -2.0 + 4.0 * u[:, 1])
@@ -111,6 +114,7 @@ class KickAndDefend(Game):
         qpos[:, q], qpos[:, q + 1], qpos[:, q + 2] = -2.0 + 3.0 * u[:, 4], -4.0 + 8.0 * u[:, 5], BALL_Z
         qvel[:, v] = np.abs(qvel[:, v])
         self.ball_touched[ids] = False
+        self.prev_ball[ids] = qpos[:, q : q + 3]
 
     camera_elevation = -25.0
 
@@ -151,6 +155,14 @@ class KickAndDefend(Game):
         terms["reward_ball_goal"] = np.stack([-to_goal, to_goal], 1)
         kick_dist = np.linalg.norm(a.com[:, KICKER, :2] - bpos[:, :2], axis=1)
         terms["reward_ball_distance"] = np.stack([-kick_dist, np.zeros(self.n)], 1)
+        if self.options is not None and self.options.ball_progress:  # the same terms a step earlier, per second
+            prev_dist = np.linalg.norm(prev_com[:, KICKER, :2] - self.prev_ball[:, :2], axis=1)
+            moved = (bpos[:, 0] - self.prev_ball[:, 0]) / a.physics.dt
+            self.term_rates = {
+                "reward_ball_goal": np.stack([moved, -moved], 1),
+                "reward_ball_distance": np.stack([(prev_dist - kick_dist) / a.physics.dt, np.zeros(self.n)], 1),
+            }
+        self.prev_ball = bpos.copy()
 
         self.ball_touched |= a.contact("keeper_ball")
         crossed = bpos[:, 0] > GOAL_X
