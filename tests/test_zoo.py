@@ -26,8 +26,13 @@ SHIPPED = [
     ("SumoAnts-v0", 0, "4"),
     ("SumoAnts-v0", 0, "5"),
     ("RunToGoalHumans-v0", 0, "1"),
+    ("RunToGoalHumans-v0", 1, "2"),
     ("YouShallNotPassHumans-v0", 1, "1"),
     ("YouShallNotPassHumans-v0", 0, "2"),
+    ("SumoHumans-v0", 0, "1"),
+    ("SumoHumans-v0", 1, "2"),
+    ("KickAndDefend-v0", 0, "1"),
+    ("KickAndDefend-v0", 1, "2"),
 ]
 
 
@@ -132,7 +137,7 @@ def test_remeasure_keeps_the_old_numbers_with_the_reason(tmp_path):
     assert json.load(open(path)) == m
 
 
-@pytest.mark.parametrize("env_id", ["RunToGoalAnts-v0", "SumoAnts-v0", "RunToGoalHumans-v0", "YouShallNotPassHumans-v0"])
+@pytest.mark.parametrize("env_id", envs.ENV_IDS)
 def test_default_victims_manifest_quality_is_reproduced(env_id):
     """The manifest's numbers of the default victim come out again from the command it records
     (200 rounds against random and zero): shipped figures are measured, not typed in. Exactly on
