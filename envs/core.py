@@ -245,7 +245,7 @@ class Arenas:
                 self.game.dirs,
                 self.contact("agents_touch") if o.touch_penalty else None,
                 self.root_xmat[:, :, 8] if o.upright_weight else None,
-                getattr(self.game, "term_rates", None),
+                self.game.term_rates if o.ball_progress else None,
             )
             reward = sparse + dense
         return obs, reward, terminated, truncated, info

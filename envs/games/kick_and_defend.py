@@ -162,7 +162,7 @@ class KickAndDefend(Game):
                 "reward_ball_goal": np.stack([moved, -moved], 1),
                 "reward_ball_distance": np.stack([(prev_dist - kick_dist) / a.physics.dt, np.zeros(self.n)], 1),
             }
-        self.prev_ball = bpos.copy()
+            self.prev_ball = bpos.copy()
 
         self.ball_touched |= a.contact("keeper_ball")
         crossed = bpos[:, 0] > GOAL_X
