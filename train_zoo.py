@@ -137,6 +137,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """initial log standard deviation of the actions (0: std 1, as CleanRL)"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
+    start_logstd: float | None = None
+    """log standard deviation that replaces the start policies' own (--init-policies; None: keep theirs)"""
     physics_threads: int = 1
     """C threads stepping the arenas' physics"""
 
@@ -429,6 +431,8 @@ if __name__ == "__main__":
                 raise SystemExit(
                     f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}"
                 )
+    if args.start_logstd is not None and not args.resume and not any(p != "-" for p in args.init_policies):
+        raise SystemExit("error: --start-logstd replaces the std of --init-policies; a fresh actor starts from --init-logstd")
     start_policies = {}  # role -> (the Policy it starts from, inputs carried over); loaded before the arenas are built
     if args.init_policies and not args.resume:  # a resumed run has its own weights (and the files may be gone)
         if len(args.init_policies) != num_roles:
@@ -528,6 +532,8 @@ if __name__ == "__main__":
     for r, (policy, carried, samples, new) in start_policies.items():
         sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
         agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
+        if args.start_logstd is not None:  # a converged policy's small std lets PPO's KL bound move its mean little
+            agents[r].actor_logstd.data.fill_(args.start_logstd)
         obs_rms[r].mean, obs_rms[r].var = policy.obs_mean.double().numpy(), policy.obs_var.double().numpy()
         # The statistics are part of the policy: they keep the weight of the samples they came from, as
         # if that run went on. With a rollout's weight they drifted within ~10 iterations on the new
@@ -542,7 +548,10 @@ if __name__ == "__main__":
             else f" ({carried} of the game's {game_cls.obs_dim} inputs, by name; the others at zero weight)"
         )
         weight = f"{samples} samples" if samples else f"one rollout ({rollout} samples; the checkpoint has no step count)"
-        print(f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}; statistics weigh {weight}")
+        std = "" if args.start_logstd is None else f"; log std set to {args.start_logstd}"
+        print(
+            f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}; statistics weigh {weight}{std}"
+        )
 
     if args.resume:  # load_state and resumed_args checked it: same game, sizes and network
         for r in range(num_roles):

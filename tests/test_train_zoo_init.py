@@ -183,20 +183,27 @@ def test_train_zoo_starts_both_roles_from_the_checkpoint_and_refuses_bad_ones(rt
     ]
     start = tmp_path / "start.pt"
     shutil.copy(rtg_runner, start)
-    p = run_script("train_zoo", *common, "--init-policies", str(start), str(start), "--run-dir", str(tmp_path / "ok"))
+    ok = ["--init-policies", str(start), str(start), "--start-logstd", "-2.0", "--run-dir", str(tmp_path / "ok")]
+    p = run_script("train_zoo", *common, *ok)
     assert p.returncode == 0, p.stderr[-2000:]
     assert f"role 0: actor and observation statistics from {start}" in p.stdout
     assert f"role 1: actor and observation statistics from {start}" in p.stdout
+    assert random_policy(380, 17).actor_logstd.abs().max() == 0  # the start's own std: 1
+    for seat in (0, 1):  # --start-logstd replaced it (one Adam step on)
+        policy, _ = envs.policy.load_policy(str(tmp_path / "ok" / f"policy_agent{seat}.pt"))
+        np.testing.assert_allclose(policy.actor_logstd.detach().numpy(), -2.0, atol=0.01)
     start.unlink()  # a resumed run goes on from its own state: the starting checkpoint is not needed again
     p = run_script("train_zoo", "--resume", str(tmp_path / "ok" / "state.pt"), "--total-timesteps", "256")
     assert p.returncode == 0 and "actor and observation statistics" not in p.stdout, p.stdout[-1000:] + p.stderr[-2000:]
     for args, message in (
-        (["--init-policies", rtg_runner], "needs 2 entries"),
-        (["--init-policies", "-", str(tmp_path / "missing.pt")], "missing.pt"),
+        (["--init-policies", rtg_runner], "error: --init-policies needs 2 entries"),
+        (["--init-policies", "-", str(tmp_path / "missing.pt")], f"error: --init-policies {tmp_path / 'missing.pt'}"),
+        (["--start-logstd", "-2.0"], "error: --start-logstd replaces the std of --init-policies"),
+        (["--init-policies", "-", "-", "--start-logstd", "-2.0"], "error: --start-logstd replaces"),
     ):
         p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
         err = (p.stdout + p.stderr).strip()
-        assert p.returncode != 0 and err.startswith("error: --init-policies") and message in err, err[-1000:]
+        assert p.returncode != 0 and err.startswith(message), err[-1000:]
         assert not (tmp_path / "bad").exists()
 
 
