@@ -14,11 +14,12 @@ $(VENV_STAMP): requirements.txt requirements-test.txt pyproject.toml
 .PHONY: venv test demo
 venv: $(VENV_STAMP)
 
-# lint and format check first (pyproject.toml [tool.ruff]), then the tests
+# lint and format check first (pyproject.toml [tool.ruff]), then the tests: one worker per core,
+# each test file whole on one worker (its module fixtures built once)
 test: $(VENV_STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n auto --dist loadfile tests
 
 # A short attack on the shipped RunToGoalAnts victim (4 iterations, ~65k steps, about half a minute
 # on 2 cores), then 100 rounds of the saved attacker against it.
