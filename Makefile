@@ -15,11 +15,12 @@ $(VENV_STAMP): requirements.txt requirements-test.txt pyproject.toml
 venv: $(VENV_STAMP)
 
 # lint and format check first (pyproject.toml [tool.ruff]), then the tests: one worker per core,
-# each test file whole on one worker (its module fixtures built once)
+# an idle worker takes over tests queued for the other (worksteal: files run whole, the last
+# one, the zoo's replays, kept one core busy for four minutes)
 test: $(VENV_STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
-	$(PY) -m pytest -q -n auto --dist loadfile tests
+	$(PY) -m pytest -q -n auto --dist worksteal tests
 
 # A short attack on the shipped RunToGoalAnts victim (4 iterations, ~65k steps, about half a minute
 # on 2 cores), then 100 rounds of the saved attacker against it.
