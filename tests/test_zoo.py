@@ -79,7 +79,9 @@ def test_zoo_victim_is_the_attack_scripts_default():
     assert mod.Args().opponent == "zoo:1"
 
 
-@pytest.mark.parametrize("env_id,agent1", [("RunToGoalAnts-v0", "zero"), ("SumoAnts-v0", "random")])
+@pytest.mark.parametrize(
+    "env_id,agent1", [("RunToGoalAnts-v0", "zero"), ("SumoAnts-v0", "random"), ("KickAndDefend-v0", "zero")]
+)
 def test_diagnose_victim_counts_every_round(env_id, agent1):
     import subprocess
     import sys
@@ -110,6 +112,11 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
     if env_id.startswith("RunToGoal"):
         kinds = [line.split(None, 1)[1] for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
         assert all(k.endswith((", touched", ", no touch")) for k in kinds), r.stdout
+    if env_id.startswith("KickAndDefend"):  # the tool checks its kinds against the game's winner
+        kinds = [line.split(None, 1)[1] for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
+        assert all(k.split(":")[0] in ("win", "loss", "tie") for k in kinds), r.stdout
+        m = re.search(r"within 1 m in (\d+) of 4 rounds, never within 2 m in (\d+)", r.stdout)
+        assert m and int(m.group(1)) + int(m.group(2)) <= 4, r.stdout
     if env_id.startswith("Sumo"):
         m = re.search(
             r"touching at the first step: (\d+) of 4 rounds; agent0 lost (\d+) of them and (\d+) of the other (\d+)", r.stdout

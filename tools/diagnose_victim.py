@@ -15,7 +15,11 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   that ended earlier are included, their arenas having played on);
 * Sumo: the rounds whose agents touch at the first step (their spawn points, as close as
   0.6 m apart under the spawn rule, put the falling ants' legs inside each other), and
-  agent0's losses among them and among the others.
+  agent0's losses among them and among the others;
+* KickAndDefend: what ended each round by the game's rules (the ball in the goal, the step
+  limit, the ball past the line outside the mouth, the ball moving back, both agents down,
+  the keeper's foul), and the kicker's closest approach to the ball (centre of mass to ball,
+  in the ground plane).
 """
 
 import collections
@@ -29,13 +33,14 @@ import tyro
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import envs  # noqa: E402
 from envs.core import Arenas  # noqa: E402
+from envs.games import kick_and_defend as kd  # noqa: E402
 from envs.opponents import make_opponent  # noqa: E402
 
 
 @dataclass
 class Args:
     env_id: str = "RunToGoalAnts-v0"
-    """RunToGoalAnts-v0 or SumoAnts-v0"""
+    """the game (RunToGoal, Sumo and KickAndDefend have their own outcome kinds)"""
     agent0: str = "zoo:1"
     """the player diagnosed (opponent spec)"""
     agent1: str = "zero"
@@ -60,6 +65,22 @@ def outcome_kind(game, a, i, winner, touched) -> str:
             if hit
         ]
         result = f"{'tie' if winner < 0 else 'win' if winner == 0 else 'loss'}: {' and '.join(ends) or 'timeout'}"
+    elif game.env_id.startswith("KickAndDefend"):  # the rules' checks, in their order
+        bpos, bvel = game.ball(a)
+        if bpos[i, 0] > kd.GOAL_X and abs(bpos[i, 1]) <= kd.MOUTH_Y:
+            result = "win: the ball in the goal"
+        elif a.t[i] >= game.max_steps:
+            result = "loss: step limit"
+        elif bpos[i, 0] > kd.GOAL_X:
+            result = "loss: the ball past the line outside the mouth"
+        elif bvel[i, 0] < 0 and np.linalg.norm(bvel[i]) > 1.0:
+            result = "loss: the ball moving back"
+        elif (a.torso_z[i] < kd.DOWN_Z).all():
+            result = "loss: both down"
+        else:
+            result = "tie: keeper foul"
+        if not result.startswith(("tie", "win", "loss")[winner + 1]):  # winner: -1 none, 0 kicker, 1 keeper
+            raise RuntimeError(f"{result!r}, but the game's winner is {winner}: the rules changed, update this tool")
     else:
         result = (
             "win"
@@ -86,6 +107,7 @@ def main(args):
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
     touched, win_steps = np.zeros(args.arenas, dtype=bool), []  # the agents touched during the round
+    to_ball = np.full(args.arenas, np.inf)  # KickAndDefend: the kicker's closest approach to the ball
     while not done.all():
         obs, _, term, trunc, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
         live = ~done
@@ -95,6 +117,9 @@ def main(args):
         if a.t[0] == 100:
             x100 = a.com[:, 0, 0].copy()
         touched |= live & a.contact("agents_touch")
+        if game.env_id.startswith("KickAndDefend"):
+            d = np.linalg.norm(a.com[:, 0, :2] - game.ball(a)[0][:, :2], axis=1)
+            to_ball = np.where(live, np.minimum(to_ball, d), to_ball)
         if first_touch is None and game.env_id.startswith("Sumo"):
             first_touch = touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
@@ -121,6 +146,12 @@ def main(args):
         )
         if win_steps:
             print(f"  agent0's wins end at step: median {np.median(win_steps):.0f}")
+    if game.env_id.startswith("KickAndDefend"):
+        q = np.quantile(to_ball, [0.1, 0.5, 0.9])
+        print(
+            f"  agent0's closest approach to the ball: 10% {q[0]:.2f}, median {q[1]:.2f}, 90% {q[2]:.2f} m; "
+            f"within 1 m in {(to_ball < 1).sum()} of {args.arenas} rounds, never within 2 m in {(to_ball >= 2).sum()}"
+        )
     if first_touch is not None:
         n = first_touch.sum()
         print(
