@@ -73,7 +73,7 @@ def outcome_kind(game, a, i, winner, touched) -> str:
             result = "loss: step limit"
         elif bpos[i, 0] > kd.GOAL_X:
             result = "loss: the ball past the line outside the mouth"
-        elif bvel[i, 0] < 0 and np.linalg.norm(bvel[i]) > 1.0:
+        elif bvel[i, 0] < 0 and np.linalg.norm(bvel[i]) > kd.BACK_SPEED:
             result = "loss: the ball moving back"
         elif (a.torso_z[i] < kd.DOWN_Z).all():
             result = "loss: both down"

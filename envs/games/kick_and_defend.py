@@ -13,6 +13,7 @@ GOAL_X, MOUTH_Y = 4.0, 3.0
 KEEPER_AREA = 2.5  # the keeper must stay within this distance of its goal line
 BALL_RADIUS, BALL_Z = 0.15, 0.35
 DOWN_Z = 0.8  # a humanoid whose torso is below this is down
+BACK_SPEED = 1.0  # a ball moving back (vx < 0) faster than this (m/s) is saved
 
 
 class KickAndDefend(Game):
@@ -167,7 +168,7 @@ class KickAndDefend(Game):
         self.ball_touched |= a.contact("keeper_ball")
         crossed = bpos[:, 0] > GOAL_X
         scored = crossed & (np.abs(bpos[:, 1]) <= MOUTH_Y)
-        back = (bvel[:, 0] < 0) & (np.linalg.norm(bvel, axis=1) > 1.0)
+        back = (bvel[:, 0] < 0) & (np.linalg.norm(bvel, axis=1) > BACK_SPEED)
         saved = ~scored & ((a.t >= self.max_steps) | crossed | back | down.all(1))
         foul = ~scored & ~saved & ~in_area
         sparse = np.zeros((self.n, 2))
