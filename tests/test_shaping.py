@@ -305,3 +305,29 @@ def test_every_option_has_a_home_and_a_documented_default():
     doc = open(os.path.join(ROOT, "docs", "arenas.md")).read()
     for k in shaping.OPTIONS:
         assert f"| `{k}` | {getattr(shaping.DEFAULTS, k)} |" in doc, k
+
+
+def test_ball_ahead_prob_puts_that_share_of_balls_in_front_of_the_kicker():
+    """KickAndDefend's curriculum option: with probability p a reset puts the ball at rest 0.5-1.5 m ahead of the
+    kicker and within 0.25 m of its y; the other resets, and every reset without the option, are the rules'."""
+    cls, n = envs.game_class("KickAndDefend-v0"), 400
+
+    def ball_from_kicker(game):
+        a = Arenas(game, n, nthread=1)
+        a.seed(range(n))
+        a.reset()
+        r, q = game.root_adr(a, 0), game.ball_q
+        return a.qpos[:, q : q + 2] - a.qpos[:, r : r + 2], a.qvel[:, game.ball_v : game.ball_v + 6], a.qpos.copy()
+
+    (d_rules, _, q_rules), (_, _, q_zero) = ball_from_kicker(cls()), ball_from_kicker(cls(ball_ahead_prob=0.0))
+    np.testing.assert_array_equal(q_zero, q_rules)  # p = 0 is the rules, random stream included
+    d, v, _ = ball_from_kicker(cls(ball_ahead_prob=1.0))
+    assert (d[:, 0] >= 0.5).all() and (d[:, 0] <= 1.5).all() and (np.abs(d[:, 1]) <= 0.25).all()
+    assert np.abs(v).max() == 0.0  # at rest
+    assert d[:, 0].max() - d[:, 0].min() > 0.9  # spread over the whole range
+    ahead = lambda d: (d[:, 0] >= 0.5) & (d[:, 0] <= 1.5) & (np.abs(d[:, 1]) <= 0.25)  # noqa: E731
+    assert ahead(d_rules).mean() < 0.1  # the rules rarely do it by chance
+    half = ahead(ball_from_kicker(cls(ball_ahead_prob=0.5))[0]).mean()
+    assert 0.4 < half < 0.6
+    with pytest.raises(ValueError, match="ball_ahead_prob"):
+        cls(ball_ahead_prob=1.5)

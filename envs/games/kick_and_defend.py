@@ -57,7 +57,12 @@ class KickAndDefend(Game):
     they outweigh the survive bonus of 5 and a kicker trained on the dense reward alone
     gains by falling early), `ball_progress` (those two terms pay their change per second
     instead of their level, potential-based: the kicker is paid for closing in on the ball and
-    for the ball's speed toward the goal, the keeper the opposite of the latter; False).
+    for the ball's speed toward the goal, the keeper the opposite of the latter; False),
+    `ball_ahead_prob` (a curriculum: with this probability a reset puts the ball straight ahead
+    of the kicker, x 0.5-1.5 m beyond its own, y within 0.25 m of its own, at rest; 0). The
+    kicker's start y, within 2 of the axis, then lines the ball up with the goal's mouth. A
+    kicker that only walks does not score from there (it steps past the ball, which rolls a
+    few tenths of a metre); the curriculum is for learning the kick before the steering.
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -76,10 +81,18 @@ class KickAndDefend(Game):
         + ("ball z", "goal x - ball x", "3 - ball y", "-3 - ball y")
     )
     victim = KICKER
-    own_options = ("forward_weight", "ball_distance_weight", "ball_goal_weight", "ball_progress")
+    own_options = ("forward_weight", "ball_distance_weight", "ball_goal_weight", "ball_progress", "ball_ahead_prob")
     mask = slice(354, 378)
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
-    num_placement_draws = 6
+    num_placement_draws = 6  # 9 with ball_ahead_prob: the rules' resets keep their random stream
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self.ahead_prob = self.options.ball_ahead_prob if self.options is not None else 0.0
+        if not 0.0 <= self.ahead_prob <= 1.0:
+            raise ValueError(f"ball_ahead_prob must lie in [0, 1], got {self.ahead_prob}")
+        if self.ahead_prob:
+            self.num_placement_draws = 9
 
     def add_arena(self, spec) -> None:
         ball = spec.worldbody.add_body(name="ball", pos=[-0.5, 0, BALL_Z])
@@ -114,6 +127,12 @@ class KickAndDefend(Game):
         q, v = self.ball_q, self.ball_v
         qpos[:, q], qpos[:, q + 1], qpos[:, q + 2] = -2.0 + 3.0 * u[:, 4], -4.0 + 8.0 * u[:, 5], BALL_Z
         qvel[:, v] = np.abs(qvel[:, v])
+        if self.ahead_prob:  # the curriculum: some balls start at rest right in front of the kicker
+            ahead = u[:, 6] < self.ahead_prob
+            r = self.root_adr(a, KICKER)
+            qpos[ahead, q] = qpos[ahead, r] + 0.5 + u[ahead, 7]
+            qpos[ahead, q + 1] = qpos[ahead, r + 1] - 0.25 + 0.5 * u[ahead, 8]
+            qvel[ahead, v : v + 6] = 0.0
         self.ball_touched[ids] = False
         self.prev_ball[ids] = qpos[:, q : q + 3]
 
