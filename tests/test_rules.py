@@ -468,6 +468,25 @@ def test_kad_timeout_keeper_wins():
     check(step(a), 0, KEEPER, (LOSS, 1500.0), terminated=True, truncated=False)
 
 
+def test_kad_a_kicked_ball_rolls_on():
+    """The ball's damping is light: sent along the floor at 2 m/s, far from the agents, it slides, rolls
+    and is still going after a second, and has covered 3-4.5 m after five (0.5 m with the damping of 0.01
+    it had until 2026-12-21)."""
+    a = make(KAD)
+    g = a.game
+    set_ball(a, 0, -3.0, 6.0, v=(2.0, 0.0, 0.0))
+    sync(a)
+    x0, x, v1 = -3.0, [], None
+    for t in range(1, int(round(5.0 / a.physics.dt)) + 1):
+        step(a)
+        if t == int(round(1.0 / a.physics.dt)):
+            v1 = a.qvel[0, g.ball_v]
+        x.append(a.qpos[0, g.ball_q])
+    assert v1 > 0.8
+    assert 3.0 < x[-1] - x0 < 4.5
+    assert abs(a.qpos[0, g.ball_q + 1] - 6.0) < 0.05  # straight on
+
+
 def test_kad_both_down_keeper_wins():
     a = make(KAD, 2)
     for k in (0, 1):

@@ -14,6 +14,10 @@ KEEPER_AREA = 2.5  # the keeper must stay within this distance of its goal line
 BALL_RADIUS, BALL_Z = 0.15, 0.35
 DOWN_Z = 0.8  # a humanoid whose torso is below this is down
 BACK_SPEED = 1.0  # a ball moving back (vx < 0) faster than this (m/s) is saved
+# Damping of each of the ball's six dofs. A rolling ball turns as it goes and its inertia is small
+# (0.0009), so the rotational damping is what slows it: at 0.001 a ball sent at 2 m/s slides, then
+# rolls about 3.6 m in 5 s (at 0.01, until 2026-12-21, it stopped after 0.5 m).
+BALL_DAMPING = 0.001
 
 
 class KickAndDefend(Game):
@@ -36,6 +40,8 @@ class KickAndDefend(Game):
     | 382 | 3 - ball y |
     | 383 | -3 - ball y |
 
+    The ball: a sphere of radius 0.15 and mass 0.1 with its own free joint, damping `BALL_DAMPING`
+    on each dof (sent at 2 m/s along the floor it rolls about 3.6 m in 5 s).
     Reset: kicker x ~ U(-3.5, -0.5), keeper x ~ U(1.6, 3.5), both y ~ U(-2, 2); ball at
     x ~ U(-2, 1), y ~ U(-4, 4), z 0.35, its x-velocity made non-negative (|vx|).
     Outcome, checked in this order every step: ball past x = 4 with |y| <= 3: kicker wins
@@ -65,7 +71,10 @@ class KickAndDefend(Game):
     few tenths of a metre); the curriculum is for learning the kick before the steering.
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
-    at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
+    at the spawn (2026-12-13) changes no reset of this game: its spawns never touch. The ball's
+    damping was 0.01 per dof until 2026-12-21, which stopped a rolling ball within a metre
+    (`BALL_DAMPING`): a kicker had to dribble the ball all the way to the goal. No attack
+    result on this game predates the change; the zoo's kicker and keeper were measured again.
     """
 
     env_id = "KickAndDefend-v0"
@@ -107,7 +116,7 @@ class KickAndDefend(Game):
             conaffinity=scene.WORLD_BIT | scene.AGENT_BITS[0] | scene.AGENT_BITS[1],
             condim=3,
         )
-        spec.joint("ball").damping = [0.01, 0, 0]  # light damping: a rolling ball slows down
+        spec.joint("ball").damping = [BALL_DAMPING, 0, 0]  # light damping: a kicked ball rolls on for metres
         scene.add_visual_box(spec, "goal_line", [GOAL_X, 0, 0.01], [0.03, MOUTH_Y, 0.01], [0.9, 0.3, 0.2, 1])
         for s in (-1, 1):
             scene.add_visual_box(spec, f"post{s + 1}", [GOAL_X, s * MOUTH_Y, 0.5], [0.05, 0.05, 0.5], [0.9, 0.9, 0.9, 1])
