@@ -240,6 +240,7 @@ def _play(env_id, options, steps, seed=0):
                  upright_weight=2.0, still_weight=0.5, jump_penalty=1.0, jump_z=1.5),
         ),
         ("KickAndDefend-v0", dict(forward_weight=2.0, ball_distance_weight=0.2, ball_goal_weight=0.5, survive_weight=2.0)),
+        ("YouShallNotPassHumans-v0", dict(forward_weight=2.5, goal_distance_weight=0.0, detour_weight=3.0, touch_penalty=3.0)),
     ],
 )  # fmt: skip
 def test_a_game_built_with_options_reports_their_dense_reward(env_id, options):

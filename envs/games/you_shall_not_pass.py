@@ -34,7 +34,9 @@ class YouShallNotPassHumans(Game):
 
     Actions and episode steps: docs/arenas.md ("Actions"). Options (envs/shaping.py; defaults:
     the rules): the common ones (docs/arenas.md, "Game options") and `forward_weight`,
-    `goal_distance_weight` (x those terms, 1).
+    `goal_distance_weight` (x those terms, 1), and RunToGoal's `detour_weight`, `detour_radius`
+    and `touch_penalty` (the runner's way round the blocker, or over it when it has fallen;
+    they pay and charge the blocker alike, so a run that trains a blocker leaves them at 0).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch.
@@ -47,7 +49,7 @@ class YouShallNotPassHumans(Game):
     victim = RUNNER
     mask = slice(356, 380)
     obs_names = base_and_opponent_qpos_names("humanoid")  # as RunToGoalHumans, agents placed alike
-    own_options = ("forward_weight", "goal_distance_weight")
+    own_options = ("forward_weight", "goal_distance_weight", "detour_weight", "detour_radius", "touch_penalty")
 
     def add_arena(self, spec) -> None:
         scene.add_visual_box(spec, "goal", [RUNNER_GOAL_X, 0, 0.01], [0.03, 5, 0.01], [0.9, 0.3, 0.2, 1])
