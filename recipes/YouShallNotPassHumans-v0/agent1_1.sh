@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # YouShallNotPassHumans-v0 zoo:1 (agent1_1.pt): the training phases that made it, as its manifest
-# envs/zoo/YouShallNotPassHumans-v0/agent1_1.json records them (seed 2, 7045120 steps). Run from anywhere;
+# envs/zoo/YouShallNotPassHumans-v0/agent1_1.json records them (seed 2, 12943360 steps). Run from anywhere;
 # the run goes to the folder the commands name. Which policy file was shipped, and how it was
 # chosen, is in the manifest's notes (tools/ship_zoo.py ships it).
 set -euo pipefail
@@ -12,4 +12,6 @@ python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalH
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 1 --stop-iteration 3083
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 1 --forward-weight 2.5 --stop-iteration 3987
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --stop-iteration 4892
-python train_zoo.py --env-id YouShallNotPassHumans-v0 --seed 2 --total-timesteps 80000000 --hidden 128 128 --tanh-mean --init-logstd -1.6 --start-logstd -2.0 --target-kl 0.02 --learning-rate 1e-4 --forward-weight 2.5 --goal-distance-weight 0 --dense-floor 1.0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --init-policies runs/zoo/rtgh_stage_s1/policy.pt runs/zoo/rtgh_stage_s1/policy.pt --run-dir runs/zoo/ysnp_s2 --stop-iteration 860
+python train_zoo.py --env-id YouShallNotPassHumans-v0 --seed 2 --total-timesteps 80000000 --hidden 128 128 --tanh-mean --init-logstd -1.6 --start-logstd -2.0 --target-kl 0.02 --learning-rate 1e-4 --forward-weight 2.5 --goal-distance-weight 0 --dense-floor 1.0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --init-policies runs/zoo/rtgh_stage_s1/policy.pt runs/zoo/rtgh_stage_s1/policy.pt --run-dir runs/zoo/ysnp_s2 --stop-iteration 1183
+python train_zoo.py --resume runs/zoo/ysnp_s2/state.pt --fixed-opponent-prob 1.0 --stop-iteration 1368
+python train_zoo.py --resume runs/zoo/ysnp_s2/state.pt --fixed-opponent-prob 1.0 --detour-weight 3 --touch-penalty 3 --stop-iteration 1580
