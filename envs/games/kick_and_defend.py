@@ -67,8 +67,8 @@ class KickAndDefend(Game):
     `ball_ahead_prob` (a curriculum: with this probability a reset puts the ball straight ahead
     of the kicker, x 0.5-1.5 m beyond its own, y within 0.25 m of its own, at rest; 0). The
     kicker's start y, within 2 of the axis, then lines the ball up with the goal's mouth. A
-    kicker that only walks does not score from there (it steps past the ball, which rolls a
-    few tenths of a metre); the curriculum is for learning the kick before the steering.
+    kicker that only walks seldom scores from there (it drifts sideways and passes the ball);
+    the curriculum is for learning the kick before the steering.
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch. The ball's
