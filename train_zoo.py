@@ -4,8 +4,9 @@
 Symmetric games (RunToGoal, Sumo) train one policy for both seats: it plays seat agent0 in
 half of the arenas and seat agent1, on mirrored observations (envs/symmetry.py), in the
 other half. Asymmetric games (YouShallNotPass, KickAndDefend) train one policy per role,
-each against snapshots of the other. Rewards: dense shaping annealed towards the sparse
-outcome reward, reward = c * dense + (1 - c) * sparse_scale * sparse, c: 1 -> 0.
+each against snapshots of the other (or one role only: --frozen-role). Rewards: dense
+shaping annealed towards the sparse outcome reward,
+reward = c * dense + (1 - c) * sparse_scale * sparse, c: 1 -> 0.
 """
 
 import copy
@@ -66,6 +67,7 @@ RESUMABLE = (
     "recent_frac",
     "fixed_opponents",
     "fixed_opponent_prob",
+    "frozen_role",
 )
 
 
@@ -167,6 +169,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """probability that an opponent group plays a fixed opponent in an iteration"""
     opponent_groups: int = 4
     """arenas are split into this many groups, each with its own opponent per iteration"""
+    frozen_role: int | None = None
+    """asymmetric games: this role (0: agent0's, 1: agent1's) keeps its weights and every arena trains the other"""
 
     # to be filled in runtime
     batch_size: int = 0
@@ -411,13 +415,18 @@ if __name__ == "__main__":
         raise SystemExit("error: --fixed-opponents is empty but --fixed-opponent-prob is above 0")
     symmetric = is_symmetric(args.env_id)
     num_roles = 1 if symmetric else 2
+    if args.frozen_role is not None and (symmetric or args.frozen_role not in (0, 1)):
+        what = "a symmetric game has one role" if symmetric else "roles are 0 and 1"
+        raise SystemExit(f"error: --frozen-role {args.frozen_role}: {what}")
+    # the roles that learn; a frozen one plays the learner from its pool (its one policy) and the fixed opponents
+    learning = [r for r in range(num_roles) if r != args.frozen_role]
     # each role's batch (its arenas x num_steps) is split into equal minibatches: a remainder minibatch
     # of one sample has no advantage std, and its NaN spread into every weight
-    role_batch = args.num_envs // num_roles * args.num_steps
+    role_batch = args.num_envs // len(learning) * args.num_steps
     if role_batch % args.num_minibatches or (args.norm_adv and role_batch // args.num_minibatches < 2):
         raise SystemExit(
             f"error: --num-minibatches {args.num_minibatches} must split the per-role batch of {role_batch} samples "
-            f"(--num-envs {args.num_envs}{' / 2 roles' if num_roles == 2 else ''} x --num-steps {args.num_steps}) "
+            f"(--num-envs {args.num_envs}{' / 2 roles' if len(learning) == 2 else ''} x --num-steps {args.num_steps}) "
             "into equal minibatches of 2 or more: "
             "pick --num-minibatches dividing it, or --num-steps / --num-envs to suit"
         )
@@ -493,6 +502,8 @@ if __name__ == "__main__":
     arenas.seed([args.seed + i for i in range(args.num_envs)])
     half = args.num_envs // 2
     seat = np.array([0] * half + [1] * half)
+    if args.frozen_role is not None:  # every arena is the learning role's, in its own seat
+        seat[:] = 1 - args.frozen_role
     role = np.zeros(args.num_envs, dtype=int) if symmetric else seat.copy()
     opp_role = role if symmetric else 1 - role
     # opponent groups never straddle the two halves (seats, or roles in asymmetric games)
@@ -538,7 +549,7 @@ if __name__ == "__main__":
         # The statistics are part of the policy: they keep the weight of the samples they came from, as
         # if that run went on. With a rollout's weight they drifted within ~10 iterations on the new
         # game's (shorter, falling) rounds, and a walking runner fell at every round with lr 0.
-        rollout = args.num_envs // num_roles * args.num_steps
+        rollout = role_batch
         obs_rms[r].count = float(samples or rollout)
         if new:
             new_inputs[r] = new
@@ -648,7 +659,8 @@ if __name__ == "__main__":
         c = max(c, args.dense_floor)
         if (iteration - 1) % args.snapshot_every == 0:
             for r in range(num_roles):
-                snapshot(r)
+                if r in learning or not pools[r]:  # a frozen role's pool holds its one policy (or a resumed run's past)
+                    snapshot(r)
         # one opponent per group for this rollout; opponents play seat 1 - seat[k]
         opponents = []
         for g in groups:
@@ -663,7 +675,7 @@ if __name__ == "__main__":
         for step in range(args.num_steps):
             global_step += args.num_envs
             actions_seat = [np.zeros((args.num_envs, act_dims[0])), np.zeros((args.num_envs, act_dims[1]))]
-            for r in range(num_roles):
+            for r in learning:
                 ids = role_ids[r]
                 o = learner_obs(obs_all, r)
                 raw_obs[r][step] = o
@@ -696,7 +708,7 @@ if __name__ == "__main__":
                 terminated = terminated | fell
             shaped = c * dense + (1 - c) * outcome_reward(args, sparse, timeout)
             done = terminated | truncated
-            for r in range(num_roles):
+            for r in learning:
                 ids = role_ids[r]
                 rew = shaped[ids, seat[ids]]
                 rew = torch.tensor(reward_scalers[r](rew, done[ids]), dtype=torch.float32)
@@ -721,7 +733,7 @@ if __name__ == "__main__":
                 obs_all = arenas.reset(ids)
 
         # bootstrap value if not done; update obs normaliser with this rollout
-        for r in range(num_roles):
+        for r in learning:
             S, agent = store[r], agents[r]
             with torch.no_grad():
                 x = torch.tensor(obs_rms[r].normalize(learner_obs(obs_all, r), 10.0), dtype=torch.float32)

@@ -232,3 +232,39 @@ def test_train_zoo_asymmetric_trains_both_roles_and_stops_at_iteration(tmp_path)
         _, meta = load_policy(str(run_dir / f"policy_agent{seat}.pt"), env_id="KickAndDefend-v0", seat=f"agent{seat}")
         assert meta["training"]["global_step"] == 1024
     assert not (run_dir / "policy.pt").exists()
+
+
+def test_train_zoo_frozen_role_keeps_its_weights_and_gives_every_arena_to_the_other(tmp_path):
+    """--frozen-role 1 (KickAndDefend's keeper), from a resumed two-role run: the keeper's weights and
+    statistics stay as saved, its pool stops growing, and every round is the kicker's; refused where
+    a game has one role."""
+    run_dir = tmp_path / "kd"
+    small = ("--num-envs", "4", "--num-steps", "64", "--update-epochs", "1", "--snapshot-every", "1")
+    p = run_script("train_zoo", "--env-id", "KickAndDefend-v0", *small, "--total-timesteps", "2048",
+                   "--stop-iteration", "2", "--run-dir", str(run_dir))  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    before = torch.load(run_dir / "state.pt", weights_only=True)
+    p = run_script("train_zoo", "--resume", str(run_dir / "state.pt"), "--frozen-role", "1", "--stop-iteration", "5")
+    assert p.returncode == 0, p.stderr[-3000:]
+    after = torch.load(run_dir / "state.pt", weights_only=True)
+    assert after["iteration"] == 5
+    for k, v in before["agents"][1].items():
+        assert torch.equal(after["agents"][1][k], v), k
+    assert after["obs_rms"][1]["count"] == before["obs_rms"][1]["count"]
+    assert len(after["pools"][1]) == len(before["pools"][1]) == 2
+    assert len(after["pools"][0]) == 5
+    w = "actor_mean.0.weight"
+    assert not torch.equal(after["agents"][0][w], before["agents"][0][w])
+    lines = re.findall(r"^iter [345]/.*$", p.stdout, re.M)
+    assert len(lines) == 3
+    rounds = 0
+    for line in lines:
+        episodes = int(re.search(r"episodes (\d+)", line).group(1))
+        assert "agent1_" not in line and "| agent1 win" not in line, line
+        if episodes:
+            assert int(re.search(r"\| agent0 win [\d.]+\((\d+)\)", line).group(1)) == episodes, line
+        rounds += episodes
+    assert rounds > 0
+    bad = run_script("train_zoo", "--env-id", "SumoHumans-v0", "--frozen-role", "0", "--run-dir", str(tmp_path / "s"))
+    assert bad.returncode != 0 and "--frozen-role 0: a symmetric game has one role" in bad.stderr
+    assert not (tmp_path / "s").exists()
