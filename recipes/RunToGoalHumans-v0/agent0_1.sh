@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # RunToGoalHumans-v0 zoo:1 (agent0_1.pt): the training phases that made it, as its manifest
-# envs/zoo/RunToGoalHumans-v0/agent0_1.json records them (seed 2, 13082624 steps). Run from anywhere;
+# envs/zoo/RunToGoalHumans-v0/agent0_1.json records them (seed 2, 15073280 steps). Run from anywhere;
 # the run goes to the folder the commands name. Which policy file was shipped, and how it was
 # chosen, is in the manifest's notes (tools/ship_zoo.py ships it).
 set -euo pipefail
@@ -14,3 +14,4 @@ python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalH
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --stop-iteration 4892
 python train_zoo.py --env-id RunToGoalHumans-v0 --seed 2 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --init-policies runs/zoo/rtgh_stage_s1/policy.pt --start-logstd -2.3 --run-dir runs/zoo/rtgh_std_s2 --stop-iteration 1263
 python train_zoo.py --resume runs/zoo/rtgh_std_s2/state.pt --env-id RunToGoalHumans-v0 --seed 2 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 1.0 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --init-policies runs/zoo/rtgh_stage_s1/policy.pt --start-logstd -2.3 --stop-iteration 1597
+python train_zoo.py --resume runs/zoo/rtgh_std_s2/state.pt --env-id RunToGoalHumans-v0 --seed 2 --total-timesteps 80000000 --hidden 128 128 --dense-floor 0.5 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 1.0 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --init-policies runs/zoo/rtgh_stage_s1/policy.pt --start-logstd -2.3 --dense-anneal-frac 0.01 --sparse-scale 1.0 --stop-iteration 1840
