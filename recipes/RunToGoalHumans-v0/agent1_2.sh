@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # RunToGoalHumans-v0 zoo:2 (agent1_2.pt): the training phases that made it, as its manifest
-# envs/zoo/RunToGoalHumans-v0/agent1_2.json records them (seed 1, 40075264 steps). Run from anywhere;
+# envs/zoo/RunToGoalHumans-v0/agent1_2.json records them (seed 3, 4751360 steps). Run from anywhere;
 # the run goes to the folder the commands name. Which policy file was shipped, and how it was
 # chosen, is in the manifest's notes (tools/ship_zoo.py ships it).
 set -euo pipefail
@@ -12,3 +12,4 @@ python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalH
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 1 --stop-iteration 3083
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 1 --forward-weight 2.5 --stop-iteration 3987
 python train_zoo.py --resume runs/zoo/rtgh_stage_s1/state.pt --env-id RunToGoalHumans-v0 --seed 1 --total-timesteps 80000000 --hidden 128 128 --dense-floor 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --stop-iteration 4892
+python train_zoo.py --env-id RunToGoalHumans-v0 --seed 3 --total-timesteps 80000000 --hidden 128 128 --dense-floor 0.5 --dense-anneal-frac 0.01 --sparse-scale 1.0 --goal-distance-weight 0 --unhealthy-terminate --low-z 1.0 --jump-z 2.0 --fixed-opponent-prob 0.5 --save-every 20 --tanh-mean --init-logstd -1.6 --target-kl 0.02 --learning-rate 1e-4 --detour-weight 3 --forward-weight 2.5 --init-policies runs/zoo/rtgh_stage_s1/policy.pt --start-logstd -2.3 --run-dir runs/zoo/rtgh_sp_s3 --stop-iteration 580
