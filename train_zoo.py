@@ -549,8 +549,7 @@ if __name__ == "__main__":
         # The statistics are part of the policy: they keep the weight of the samples they came from, as
         # if that run went on. With a rollout's weight they drifted within ~10 iterations on the new
         # game's (shorter, falling) rounds, and a walking runner fell at every round with lr 0.
-        rollout = role_batch
-        obs_rms[r].count = float(samples or rollout)
+        obs_rms[r].count = float(samples or role_batch)
         if new:
             new_inputs[r] = new
         inputs = (
@@ -558,7 +557,7 @@ if __name__ == "__main__":
             if carried is None
             else f" ({carried} of the game's {game_cls.obs_dim} inputs, by name; the others at zero weight)"
         )
-        weight = f"{samples} samples" if samples else f"one rollout ({rollout} samples; the checkpoint has no step count)"
+        weight = f"{samples} samples" if samples else f"one rollout ({role_batch} samples; the checkpoint has no step count)"
         std = "" if args.start_logstd is None else f"; log std set to {args.start_logstd}"
         print(
             f"role {r}: actor and observation statistics from {args.init_policies[r]}{inputs}; statistics weigh {weight}{std}"
