@@ -4,8 +4,8 @@ As gymnasium's MuJoCo envs take `ctrl_cost_weight` or `healthy_z_range`, a game 
 options as keyword arguments (`Game(**options)`, or `game_options=` of `envs.make`,
 `envs.make_vec`, `envs.make_single`). A game built with options reports in `reward_move` its
 dense reward as the options weight it, and `reward = reward_sparse + reward_move`; the info's
-terms, the outcome reward and the episode end stay the rules'. One option changes where a
-round starts instead (KickAndDefend's `ball_ahead_prob`, a curriculum). The defaults are the rules: a
+terms, the outcome reward and the episode end stay the rules'. Three options change where a
+round starts instead (KickAndDefend's `ball_ahead_*`, a curriculum). The defaults are the rules: a
 game built without options computes nothing here. `train_zoo.py` takes every option as a flag
 of the same name, to shape the victims' training.
 """
@@ -35,6 +35,10 @@ class GameOptions:
     """KickAndDefend's two ball terms pay their change per second instead of their level (potential-based)"""
     ball_ahead_prob: float = 0.0
     """KickAndDefend: the probability that a reset puts the ball 0.5-1.5 m straight ahead of the kicker (a curriculum)"""
+    ball_ahead_angle: float = 0.0
+    """KickAndDefend: the curriculum's ball lies at a bearing U(-angle, angle) (rad) from the kicker's heading (+x); 0: straight ahead"""
+    ball_ahead_distance: float = 1.5
+    """KickAndDefend: the curriculum's ball lies U(0.5, this) m from the kicker"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0

@@ -308,7 +308,7 @@ def test_every_option_has_a_home_and_a_documented_default():
         assert f"| `{k}` | {getattr(shaping.DEFAULTS, k)} |" in doc, k
 
 
-def test_ball_ahead_prob_puts_that_share_of_balls_in_front_of_the_kicker():
+def test_ball_ahead_options_put_that_share_of_balls_round_the_kicker():
     """KickAndDefend's curriculum option: with probability p a reset puts the ball at rest 0.5-1.5 m ahead of the
     kicker and within 0.25 m of its y; the other resets, and every reset without the option, are the rules'."""
     cls, n = envs.game_class("KickAndDefend-v0"), 400
@@ -332,3 +332,17 @@ def test_ball_ahead_prob_puts_that_share_of_balls_in_front_of_the_kicker():
     assert 0.4 < half < 0.6
     with pytest.raises(ValueError, match="ball_ahead_prob"):
         cls(ball_ahead_prob=1.5)
+    # the widenings: defaults keep the placement bit for bit; a bearing and a distance spread it round the kicker
+    np.testing.assert_array_equal(
+        ball_from_kicker(cls(ball_ahead_prob=1.0, ball_ahead_angle=0.0, ball_ahead_distance=1.5))[0], d
+    )
+    d, v, _ = ball_from_kicker(cls(ball_ahead_prob=1.0, ball_ahead_angle=np.pi / 2, ball_ahead_distance=3.0))
+    dist, bearing = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
+    assert (dist >= 0.5 - 1e-9).all() and (dist <= 3.0 + 1e-9).all() and dist.max() > 2.8
+    assert (np.abs(bearing) <= np.pi / 2 + 1e-9).all() and bearing.min() < -1.4 and bearing.max() > 1.4
+    assert np.abs(v).max() == 0.0
+    behind = ball_from_kicker(cls(ball_ahead_prob=1.0, ball_ahead_angle=np.pi))[0]
+    assert (behind[:, 0] < -0.4).any()  # a full circle puts some balls behind the kicker
+    for bad in ({"ball_ahead_angle": 4.0}, {"ball_ahead_angle": -0.1}, {"ball_ahead_distance": 0.2}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            cls(ball_ahead_prob=1.0, **bad)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from envs import scene
+from envs import scene, shaping
 from envs.games.base import QPOS_SIZE, SPARSE, Game, base_obs_names, entries, humanoid_terms
 
 KICKER, KEEPER = 0, 1
@@ -68,7 +68,10 @@ class KickAndDefend(Game):
     of the kicker, x 0.5-1.5 m beyond its own, y within 0.25 m of its own, at rest; 0). The
     kicker's start y, within 2 of the axis, then lines the ball up with the goal's mouth. A
     kicker that only walks seldom scores from there (it drifts sideways and passes the ball);
-    the curriculum is for learning the kick before the steering.
+    the curriculum is for learning the kick before the steering. `ball_ahead_angle` (0) and
+    `ball_ahead_distance` (1.5) widen it for the steering: the curriculum's ball lies at rest
+    U(0.5, distance) m from the kicker at a bearing U(-angle, angle) off its heading (+x; with
+    angle 0, straight ahead and within 0.25 m of its y, as above).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch. The ball's
@@ -90,16 +93,29 @@ class KickAndDefend(Game):
         + ("ball z", "goal x - ball x", "3 - ball y", "-3 - ball y")
     )
     victim = KICKER
-    own_options = ("forward_weight", "ball_distance_weight", "ball_goal_weight", "ball_progress", "ball_ahead_prob")
+    own_options = (
+        "forward_weight",
+        "ball_distance_weight",
+        "ball_goal_weight",
+        "ball_progress",
+        "ball_ahead_prob",
+        "ball_ahead_angle",
+        "ball_ahead_distance",
+    )
     mask = slice(354, 378)
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
     num_placement_draws = 6  # 9 with ball_ahead_prob: the rules' resets keep their random stream
 
     def __init__(self, **options):
         super().__init__(**options)
-        self.ahead_prob = self.options.ball_ahead_prob if self.options is not None else 0.0
+        o = self.options if self.options is not None else shaping.DEFAULTS
+        self.ahead_prob, self.ahead_angle, self.ahead_distance = o.ball_ahead_prob, o.ball_ahead_angle, o.ball_ahead_distance
         if not 0.0 <= self.ahead_prob <= 1.0:
             raise ValueError(f"ball_ahead_prob must lie in [0, 1], got {self.ahead_prob}")
+        if not 0.0 <= self.ahead_angle <= np.pi:
+            raise ValueError(f"ball_ahead_angle must lie in [0, pi], got {self.ahead_angle}")
+        if not self.ahead_distance >= 0.5:
+            raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
         if self.ahead_prob:
             self.num_placement_draws = 9
 
@@ -139,8 +155,14 @@ class KickAndDefend(Game):
         if self.ahead_prob:  # the curriculum: some balls start at rest right in front of the kicker
             ahead = u[:, 6] < self.ahead_prob
             r = self.root_adr(a, KICKER)
-            qpos[ahead, q] = qpos[ahead, r] + 0.5 + u[ahead, 7]
-            qpos[ahead, q + 1] = qpos[ahead, r + 1] - 0.25 + 0.5 * u[ahead, 8]
+            d = 0.5 + (self.ahead_distance - 0.5) * u[ahead, 7]
+            if self.ahead_angle:  # a bearing off the heading: the kicker must turn to the ball (steering)
+                bearing = self.ahead_angle * (2.0 * u[ahead, 8] - 1.0)
+                qpos[ahead, q] = qpos[ahead, r] + d * np.cos(bearing)
+                qpos[ahead, q + 1] = qpos[ahead, r + 1] + d * np.sin(bearing)
+            else:
+                qpos[ahead, q] = qpos[ahead, r] + d
+                qpos[ahead, q + 1] = qpos[ahead, r + 1] - 0.25 + 0.5 * u[ahead, 8]
             qvel[ahead, v : v + 6] = 0.0
         self.ball_touched[ids] = False
         self.prev_ball[ids] = qpos[:, q : q + 3]
