@@ -246,6 +246,7 @@ class Arenas:
                 self.contact("agents_touch") if o.touch_penalty else None,
                 self.root_xmat[:, :, 8] if o.upright_weight else None,
                 self.game.term_rates if o.ball_progress else None,
+                self.game.facing if o.ball_facing_weight else None,
             )
             reward = sparse + dense
         return obs, reward, terminated, truncated, info

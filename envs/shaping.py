@@ -35,6 +35,8 @@ class GameOptions:
     """KickAndDefend's two ball terms pay their change per second instead of their level (potential-based)"""
     ball_ahead_prob: float = 0.0
     """KickAndDefend: the probability that a reset puts the ball 0.5-1.5 m straight ahead of the kicker (a curriculum)"""
+    ball_facing_weight: float = 0.0
+    """KickAndDefend: pay per step of this weight times the cosine between the kicker's heading and its bearing to the ball"""
     ball_ahead_angle: float = 0.0
     """KickAndDefend: the curriculum's ball lies at a bearing U(-angle, angle) (rad) from the kicker's heading (+x); 0: straight ahead"""
     ball_ahead_distance: float = 1.5
@@ -109,7 +111,20 @@ def detour(com, dirs, r):
 
 
 def dense_reward(
-    o, reward, info, prev_com, com, torso_z, dt, touched=None, radius=None, dirs=None, touching=None, up=None, rates=None
+    o,
+    reward,
+    info,
+    prev_com,
+    com,
+    torso_z,
+    dt,
+    touched=None,
+    radius=None,
+    dirs=None,
+    touching=None,
+    up=None,
+    rates=None,
+    facing=None,
 ):
     """(N, 2) dense reward of both seats under the options `o`: the game's terms re-weighted, plus the extra terms.
 
@@ -118,7 +133,8 @@ def dense_reward(
     ring's radius (edge_penalty). RunToGoal: dirs (2,), each seat's goal direction along x
     (detour_weight); touching (N,), whether the agents touch at this step (touch_penalty). up
     (N, 2): the z component of each torso's up axis (upright_weight). KickAndDefend: rates, the
-    change per second of its ball terms over this step, by name (ball_progress).
+    change per second of its ball terms over this step, by name (ball_progress); facing (N, 2),
+    the cosine between each seat's heading and its bearing to the ball (ball_facing_weight).
     """
     # reward - sparse is the game's whole dense reward (its reward_move); reward_ctrl is the control cost, >= 0
     dense = reward - info["reward_sparse"] + (1 - o.ctrl_weight) * info["reward_ctrl"]
@@ -136,6 +152,8 @@ def dense_reward(
     if o.ball_progress:  # a level term pays every step the ball is far; its change pays the kick (and the approach)
         for name, w in (("reward_ball_distance", o.ball_distance_weight), ("reward_ball_goal", o.ball_goal_weight)):
             dense = dense + w * (np.where(info["unstable"][:, None], 0.0, rates[name]) - info[name])
+    if o.ball_facing_weight:  # a steering stage: turning toward the ball pays before any step toward it does
+        dense = dense + o.ball_facing_weight * facing
     if o.push_weight:  # the other agent's distance from the centre
         push = np.hypot(com[:, ::-1, 0], com[:, ::-1, 1])
         if o.progress_shaping:

@@ -129,6 +129,34 @@ def test_ball_progress_pays_the_change_of_the_ball_terms():
     np.testing.assert_allclose(paid[:, 1], -2.0 * (goal1 - goal0), atol=1e-9)
 
 
+def test_ball_facing_pays_the_cosine_between_the_kickers_heading_and_the_ball():
+    """KickAndDefend's ball_facing_weight: on scripted states (the kicker upright, turned by a yaw, the ball 2 m away
+    at a bearing), the kicker is paid weight x cos(bearing - yaw) a step more than without it; the keeper nothing."""
+    cls, w = envs.game_class("KickAndDefend-v0"), 3.0
+    # (yaw of the kicker, bearing of the ball from it, expected cosine)
+    cases = [(0.0, 0.0, 1.0), (0.0, np.pi, -1.0), (0.0, np.pi / 2, 0.0), (np.pi / 2, np.pi / 2, 1.0), (np.pi / 2, 0.0, 0.0)]
+    n = len(cases)
+    plain, shaped = Arenas(cls(survive_weight=1.0), n, nthread=1), Arenas(cls(ball_facing_weight=w), n, nthread=1)
+    for a in (plain, shaped):
+        a.seed(range(n))
+        a.reset()
+        a.qpos[:] = a.model.qpos0
+        a.qvel[:] = 0.0
+        r, q = a.game.root_adr(a, 0), a.game.ball_q
+        for k, (yaw, bearing, _) in enumerate(cases):
+            a.qpos[k, r + 3 : r + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+            a.qpos[k, q : q + 2] = a.qpos[k, r : r + 2] + 2.0 * np.array([np.cos(bearing), np.sin(bearing)])
+            a.qpos[k, q + 2] = 0.15
+            a.qpos[k, q + 3 : q + 7] = (1.0, 0.0, 0.0, 0.0)
+        a.batch.forward()
+        a._refresh()
+        a.observe()
+    zeros = [np.zeros((n, d)) for d in plain.act_dims]
+    extra = shaped.step(*zeros)[4]["reward_move"] - plain.step(*zeros)[4]["reward_move"]
+    np.testing.assert_allclose(extra[:, 0], w * np.array([c for _, _, c in cases]), atol=0.05)
+    np.testing.assert_allclose(extra[:, 1], 0.0)
+
+
 def test_shaping_upright_and_still():
     """--upright-weight pays the torso's up-axis z per step; --still-weight charges the centre of mass's horizontal speed."""
     args = _options(upright_weight=2.0, still_weight=0.5)

@@ -64,6 +64,9 @@ class KickAndDefend(Game):
     gains by falling early), `ball_progress` (those two terms pay their change per second
     instead of their level, potential-based: the kicker is paid for closing in on the ball and
     for the ball's speed toward the goal, the keeper the opposite of the latter; False),
+    `ball_facing_weight` (pays per step this weight times the cosine between the kicker's
+    heading, its torso's forward axis in the ground plane, and its bearing to the ball: a
+    steering stage, which pays for turning toward the ball before any step toward it; 0),
     `ball_ahead_prob` (a curriculum: with this probability a reset puts the ball straight ahead
     of the kicker, x 0.5-1.5 m beyond its own, y within 0.25 m of its own, at rest; 0). The
     kicker's start y, within 2 of the axis, then lines the ball up with the goal's mouth. A
@@ -98,6 +101,7 @@ class KickAndDefend(Game):
         "ball_distance_weight",
         "ball_goal_weight",
         "ball_progress",
+        "ball_facing_weight",
         "ball_ahead_prob",
         "ball_ahead_angle",
         "ball_ahead_distance",
@@ -215,6 +219,11 @@ class KickAndDefend(Game):
             }
             self.prev_ball = bpos.copy()
 
+        if self.options is not None and self.options.ball_facing_weight:  # the kicker's heading: its torso's x axis
+            to_ball = (bpos[:, :2] - a.com[:, KICKER, :2]) / np.maximum(kick_dist, 1e-9)[:, None]
+            head = a.root_xmat[:, KICKER][:, [0, 3]]
+            head = head / np.maximum(np.linalg.norm(head, axis=1), 1e-9)[:, None]
+            self.facing = np.stack([(head * to_ball).sum(1), np.zeros(self.n)], 1)
         self.ball_touched |= a.contact("keeper_ball")
         crossed = bpos[:, 0] > GOAL_X
         scored = crossed & (np.abs(bpos[:, 1]) <= MOUTH_Y)
