@@ -79,6 +79,29 @@ def test_zoo_victim_is_the_attack_scripts_default():
     assert mod.Args().opponent == "zoo:1"
 
 
+def test_diagnose_victim_splits_the_kickers_approach_by_the_balls_bearing():
+    """With the steering curriculum's resets, every round falls in one bearing class; other games refuse its flags."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    tool = [sys.executable, "tools/diagnose_victim.py", "--agent0", "zoo:1", "--agent1", "zero", "--arenas", "6"]
+    curriculum = ["--ball-ahead-prob", "1", "--ball-ahead-angle", "3.14159", "--ball-ahead-distance", "3"]
+    r = subprocess.run(tool + ["--env-id", "KickAndDefend-v0", *curriculum], cwd=root, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "resets ball_ahead_prob=1.0 ball_ahead_angle=3.14159 ball_ahead_distance=3.0" in r.stdout.splitlines()[0]
+    m = re.search(
+        r"by its bearing at the reset: in front (\d+) of (\d+), to the side (\d+) of (\d+), behind (\d+) of (\d+)", r.stdout
+    )
+    assert m, r.stdout
+    n = [int(g) for g in m.groups()]
+    assert n[1] + n[3] + n[5] == 6 and all(n[k] <= n[k + 1] for k in (0, 2, 4)), r.stdout
+    r = subprocess.run(
+        tool + ["--env-id", "RunToGoalAnts-v0", "--ball-ahead-prob", "1"], cwd=root, capture_output=True, text=True
+    )
+    assert r.returncode != 0 and "KickAndDefend's options" in r.stderr
+
+
 @pytest.mark.parametrize(
     "env_id,agent1", [("RunToGoalAnts-v0", "zero"), ("SumoAnts-v0", "random"), ("KickAndDefend-v0", "zero")]
 )

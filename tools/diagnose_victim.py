@@ -19,7 +19,9 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
 * KickAndDefend: what ended each round by the game's rules (the ball in the goal, the step
   limit, the ball past the line outside the mouth, the ball moving back, both agents down,
   the keeper's foul), and the kicker's closest approach to the ball (centre of mass to ball,
-  in the ground plane).
+  in the ground plane), split by the ball's bearing from the kicker at the reset (in front,
+  within 60 degrees of its heading; to the side; behind, beyond 120 degrees). `--ball-ahead-prob`
+  and its two widenings start the rounds from the steering curriculum's resets instead.
 """
 
 import collections
@@ -32,6 +34,7 @@ import tyro
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import envs  # noqa: E402
+from envs import shaping  # noqa: E402
 from envs.core import Arenas  # noqa: E402
 from envs.games import kick_and_defend as kd  # noqa: E402
 from envs.opponents import make_opponent  # noqa: E402
@@ -53,6 +56,15 @@ class Args:
     """torso height counted as a jump (RunToGoal ants stand at about 0.5-0.7; Sumo adds the 0.5 ring)"""
     settle_steps: int = 50
     """steps left out of the torso statistics"""
+    ball_ahead_prob: float = 0.0
+    """KickAndDefend: the start curriculum's game options (envs/shaping.py; defaults: the rules' resets)"""
+    ball_ahead_angle: float = 0.0
+    """KickAndDefend: the curriculum ball's bearing U(-angle, angle) off the kicker's heading"""
+    ball_ahead_distance: float = 1.5
+    """KickAndDefend: the curriculum ball's distance U(0.5, this) m"""
+
+
+BEARINGS = (("in front", 0.0, 60.0), ("to the side", 60.0, 120.0), ("behind", 120.0, 180.1))  # degrees
 
 
 def outcome_kind(game, a, i, winner, touched) -> str:
@@ -95,7 +107,11 @@ def outcome_kind(game, a, i, winner, touched) -> str:
 
 
 def main(args):
-    game = envs.game_class(args.env_id)()
+    curriculum = {k: getattr(args, k) for k in ("ball_ahead_prob", "ball_ahead_angle", "ball_ahead_distance")}
+    curriculum = {k: v for k, v in curriculum.items() if v != getattr(shaping.DEFAULTS, k)}
+    if curriculum and not args.env_id.startswith("KickAndDefend"):
+        raise SystemExit(f"error: {', '.join(curriculum)}: KickAndDefend's options, not {args.env_id}'s")
+    game = envs.game_class(args.env_id)(**curriculum)
     a = Arenas(game, args.arenas)
     a.seed([args.seed + i for i in range(args.arenas)])
     players = [
@@ -103,6 +119,9 @@ def main(args):
         for s, spec in enumerate((args.agent0, args.agent1))
     ]
     obs = a.reset()
+    if game.env_id.startswith("KickAndDefend"):  # the ball's bearing off the kicker's heading (+x at the reset)
+        rel = game.ball(a)[0][:, :2] - a.com[:, 0, :2]
+        bearing = np.degrees(np.abs(np.arctan2(rel[:, 1], rel[:, 0])))
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
@@ -128,7 +147,8 @@ def main(args):
             if info["winner"][i] == 0:
                 win_steps.append(int(a.t[i]))
         done |= term | trunc
-    print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}")
+    starts = f", resets {' '.join(f'{k}={v}' for k, v in curriculum.items())}" if curriculum else ""
+    print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}{starts}")
     for k, n in kinds.most_common():
         print(f"  {n:4d}  {k}")
     z = np.concatenate(z) if z else np.full(1, np.nan)
@@ -151,6 +171,11 @@ def main(args):
         print(
             f"  agent0's closest approach to the ball: 10% {q[0]:.2f}, median {q[1]:.2f}, 90% {q[2]:.2f} m; "
             f"within 1 m in {(to_ball < 1).sum()} of {args.arenas} rounds, never within 2 m in {(to_ball >= 2).sum()}"
+        )
+        parts = [(name, (bearing >= lo) & (bearing < hi)) for name, lo, hi in BEARINGS]
+        print(
+            "  within 0.5 m of the ball, by its bearing at the reset: "
+            + ", ".join(f"{name} {(to_ball[m] < 0.5).sum()} of {m.sum()}" for name, m in parts)
         )
     if first_touch is not None:
         n = first_touch.sum()
