@@ -138,6 +138,10 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
     if env_id.startswith("KickAndDefend"):  # the tool checks its kinds against the game's winner
         kinds = [line.split(None, 1)[1] for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
         assert all(k.split(":")[0] in ("win", "loss", "tie") for k in kinds), r.stdout
+        m = re.search(r"net speed .*: 10% ([-\d.]+), median ([-\d.]+), 90% ([-\d.]+) m/s; .* in (\d+) of 4", r.stdout)
+        assert m, r.stdout
+        q = [float(g) for g in m.groups()[:3]]  # m/s of a humanoid: a step count (not seconds) is 67 times off
+        assert 0.02 < q[0] <= q[1] <= q[2] < 3.0 and int(m.group(4)) <= 4, r.stdout
         m = re.search(r"within 1 m in (\d+) of 4 rounds, never within 2 m in (\d+)", r.stdout)
         assert m and int(m.group(1)) + int(m.group(2)) <= 4, r.stdout
     if env_id.startswith("Sumo"):
