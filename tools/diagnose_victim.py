@@ -19,8 +19,9 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
 * KickAndDefend: what ended each round by the game's rules (the ball in the goal, the step
   limit, the ball past the line outside the mouth, the ball moving back, both agents down,
   the keeper's foul), the kicker's net speed over the round (its centre of mass's distance
-  from the start over the round's time: at the rules' 7.5 s a kicker slower than about 1 m/s
-  seldom gets the ball to the goal) and the ball's gain toward the goal line (x, end - start),
+  from the start over the round's time: the rules' resets put the ball a median 2.9 m from
+  the kicker and 4.5 m from the goal line, with 7.5 s to play) and the ball's gain toward the
+  goal line (x, end - start),
   and the kicker's closest approach to the ball (centre of mass to ball,
   in the ground plane), split by the ball's bearing from the kicker at the reset (in front,
   within 60 degrees of its heading; to the side; behind, beyond 120 degrees). `--ball-ahead-prob`
