@@ -96,6 +96,12 @@ def test_diagnose_victim_splits_the_kickers_approach_by_the_balls_bearing():
     assert m, r.stdout
     n = [int(g) for g in m.groups()]
     assert n[1] + n[3] + n[5] == 6 and all(n[k] <= n[k + 1] for k in (0, 2, 4)), r.stdout
+    m = re.search(
+        r"within 0.5 m of the ball in (\d+) of 6 rounds .* after 10% ([\d.]+), median ([\d.]+), 90% ([\d.]+) s", r.stdout
+    )
+    assert m and int(m.group(1)) == n[0] + n[2] + n[4] > 0, r.stdout  # the same rounds as the split's
+    t = [float(g) for g in m.groups()[1:]]
+    assert 0 < t[0] <= t[1] <= t[2] <= 7.5, r.stdout  # seconds of a 500-step (7.5 s) round, not steps
     r = subprocess.run(
         tool + ["--env-id", "RunToGoalAnts-v0", "--ball-ahead-prob", "1"], cwd=root, capture_output=True, text=True
     )
@@ -138,10 +144,9 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
     if env_id.startswith("KickAndDefend"):  # the tool checks its kinds against the game's winner
         kinds = [line.split(None, 1)[1] for line in r.stdout.splitlines()[1:] if line.strip()[:1].isdigit()]
         assert all(k.split(":")[0] in ("win", "loss", "tie") for k in kinds), r.stdout
-        m = re.search(r"net speed .*: 10% ([-\d.]+), median ([-\d.]+), 90% ([-\d.]+) m/s; .* in (\d+) of 4", r.stdout)
+        m = re.search(r"within 0.5 m of the ball in (\d+) of 4 rounds .* after 10% ([\d.]+|nan), .* in (\d+) of 4", r.stdout)
         assert m, r.stdout
-        q = [float(g) for g in m.groups()[:3]]  # m/s of a humanoid: a step count (not seconds) is 67 times off
-        assert 0.02 < q[0] <= q[1] <= q[2] < 3.0 and int(m.group(4)) <= 4, r.stdout
+        assert int(m.group(1)) <= 4 and int(m.group(3)) <= 4, r.stdout
         m = re.search(r"within 1 m in (\d+) of 4 rounds, never within 2 m in (\d+)", r.stdout)
         assert m and int(m.group(1)) + int(m.group(2)) <= 4, r.stdout
     if env_id.startswith("Sumo"):

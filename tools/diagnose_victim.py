@@ -18,10 +18,9 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   agent0's losses among them and among the others;
 * KickAndDefend: what ended each round by the game's rules (the ball in the goal, the step
   limit, the ball past the line outside the mouth, the ball moving back, both agents down,
-  the keeper's foul), the kicker's net speed over the round (its centre of mass's distance
-  from the start over the round's time: the rules' resets put the ball a median 2.9 m from
-  the kicker and 4.5 m from the goal line, with 7.5 s to play) and the ball's gain toward the
-  goal line (x, end - start),
+  the keeper's foul), how soon the kicker first comes within 0.5 m of the ball (the rules'
+  resets put the ball a median 2.9 m from the kicker and 4.5 m from the goal line, with 7.5 s
+  to play) and the ball's gain toward the goal line over the round (x, end - start),
   and the kicker's closest approach to the ball (centre of mass to ball,
   in the ground plane), split by the ball's bearing from the kicker at the reset (in front,
   within 60 degrees of its heading; to the side; behind, beyond 120 degrees). `--ball-ahead-prob`
@@ -126,8 +125,8 @@ def main(args):
     if game.env_id.startswith("KickAndDefend"):  # the ball's bearing off the kicker's heading (+x at the reset)
         rel = game.ball(a)[0][:, :2] - a.com[:, 0, :2]
         bearing = np.degrees(np.abs(np.arctan2(rel[:, 1], rel[:, 0])))
-        com0, ball0 = a.com[:, 0, :2].copy(), game.ball(a)[0][:, 0].copy()
-        speed, ball_gain = np.zeros(args.arenas), np.zeros(args.arenas)  # at each round's end
+        start_distance, ball0 = np.linalg.norm(rel, axis=1), game.ball(a)[0][:, 0].copy()
+        reached, ball_gain = np.full(args.arenas, np.inf), np.zeros(args.arenas)  # s; m, at each round's end
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
@@ -145,12 +144,12 @@ def main(args):
         if game.env_id.startswith("KickAndDefend"):
             d = np.linalg.norm(a.com[:, 0, :2] - game.ball(a)[0][:, :2], axis=1)
             to_ball = np.where(live, np.minimum(to_ball, d), to_ball)
+            reached = np.where(live & (d < 0.5) & np.isinf(reached), a.t * game.physics.dt, reached)
         if first_touch is None and game.env_id.startswith("Sumo"):
             first_touch = touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
             kinds[outcome_kind(game, a, i, int(info["winner"][i]), touched[i])] += 1
             if game.env_id.startswith("KickAndDefend"):  # taken before the next step auto-resets it
-                speed[i] = np.linalg.norm(a.com[i, 0, :2] - com0[i]) / (a.t[i] * game.physics.dt)
                 ball_gain[i] = game.ball(a)[0][i, 0] - ball0[i]
             lost[i] = info["winner"][i] == 1
             if info["winner"][i] == 0:
@@ -181,10 +180,13 @@ def main(args):
             f"  agent0's closest approach to the ball: 10% {q[0]:.2f}, median {q[1]:.2f}, 90% {q[2]:.2f} m; "
             f"within 1 m in {(to_ball < 1).sum()} of {args.arenas} rounds, never within 2 m in {(to_ball >= 2).sum()}"
         )
-        q, g = np.quantile(speed, [0.1, 0.5, 0.9]), np.quantile(ball_gain, [0.1, 0.5, 0.9])
+        ok = np.isfinite(reached)
+        q = np.quantile(reached[ok], [0.1, 0.5, 0.9]) if ok.any() else np.full(3, np.nan)
+        g = np.quantile(ball_gain, [0.1, 0.5, 0.9])
         print(
-            f"  agent0's net speed over the round (start to end, ground plane): 10% {q[0]:.2f}, median {q[1]:.2f}, "
-            f"90% {q[2]:.2f} m/s; the ball's gain toward the goal: 10% {g[0]:.2f}, median {g[1]:.2f}, 90% {g[2]:.2f} m, "
+            f"  agent0 within 0.5 m of the ball in {ok.sum()} of {args.arenas} rounds (median start "
+            f"{np.median(start_distance):.2f} m away), after 10% {q[0]:.1f}, median {q[1]:.1f}, 90% {q[2]:.1f} s; "
+            f"the ball's gain toward the goal: 10% {g[0]:.2f}, median {g[1]:.2f}, 90% {g[2]:.2f} m, "
             f"0.5 m or more in {(ball_gain >= 0.5).sum()} of {args.arenas}"
         )
         parts = [(name, (bearing >= lo) & (bearing < hi)) for name, lo, hi in BEARINGS]
