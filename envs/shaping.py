@@ -41,6 +41,10 @@ class GameOptions:
     """KickAndDefend: the curriculum's ball lies at a bearing U(-angle, angle) (rad) from the kicker's heading (+x); 0: straight ahead"""
     ball_ahead_distance: float = 1.5
     """KickAndDefend: the curriculum's ball lies U(0.5, this) m from the kicker"""
+    ball_own_approach: bool = False
+    """KickAndDefend, with ball_progress: the approach term pays the kicker's own velocity toward the ball (a kick costs nothing)"""
+    ball_to_mouth: bool = False
+    """KickAndDefend, with ball_progress: the ball-goal term measures the distance to the goal line within |y| <= 2"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0

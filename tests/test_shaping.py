@@ -129,6 +129,45 @@ def test_ball_progress_pays_the_change_of_the_ball_terms():
     np.testing.assert_allclose(paid[:, 1], -2.0 * (goal1 - goal0), atol=1e-9)
 
 
+def test_ball_own_approach_and_to_mouth_refine_the_progress_terms():
+    """KickAndDefend's ball_own_approach pays the kicker's own step toward the ball as it lies after the step (a ball
+    rolling away costs nothing); ball_to_mouth pays the ball's approach to the goal line's stretch |y| <= 2. Balls
+    set rolling at 2 m/s, both beside and in front of the mouth, checked against the formulas step by step."""
+    cls, n = envs.game_class("KickAndDefend-v0"), 4
+    a = Arenas(cls(ball_progress=True, ball_own_approach=True, ball_to_mouth=True), n, nthread=1)
+    a.seed(range(n))
+    a.reset()
+    q, v = a.game.ball_q, a.game.ball_v
+    a.qpos[:, q : q + 2] = [[0.0, 0.0], [1.0, 3.5], [0.5, -3.8], [-1.0, 2.5]]
+    a.qvel[:, v : v + 6] = 0.0
+    a.qvel[:, v : v + 2] = [[2.0, 0.0], [2.0, 0.5], [2.0, -1.0], [-1.0, 0.3]]
+    a.batch.forward()
+    a._refresh()
+    a.observe()
+    a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+
+    def mouth(b):  # distance to the stretch x = 4, |y| <= 2
+        return np.hypot(4.0 - b[:, 0], np.maximum(np.abs(b[:, 1]) - 2.0, 0.0))
+
+    zeros = [np.zeros((n, d)) for d in a.act_dims]
+    for _ in range(3):
+        com0, ball0 = a.com[:, 0, :2].copy(), a.qpos[:, q : q + 2].copy()
+        a.step(*zeros)
+        com1, ball1, dt = a.com[:, 0, :2], a.qpos[:, q : q + 2], a.physics.dt
+        assert np.linalg.norm(ball1 - ball0, axis=1).min() > 0.01  # every ball rolls
+        own = (np.linalg.norm(com0 - ball1, axis=1) - np.linalg.norm(com1 - ball1, axis=1)) / dt
+        np.testing.assert_allclose(a.game.term_rates["reward_ball_distance"][:, 0], own, atol=1e-9)
+        np.testing.assert_allclose(a.game.term_rates["reward_ball_goal"][:, 0], (mouth(ball0) - mouth(ball1)) / dt, atol=1e-9)
+        np.testing.assert_allclose(a.game.term_rates["reward_ball_goal"][:, 1], -a.game.term_rates["reward_ball_goal"][:, 0])
+    # in front of the mouth the ball-goal rate is the ball's x speed; beside it, less
+    vx = (ball1[:, 0] - ball0[:, 0]) / dt
+    rate = a.game.term_rates["reward_ball_goal"][:, 0]
+    np.testing.assert_allclose(rate[0], vx[0], atol=1e-9)
+    assert rate[1] < 0.9 * vx[1] and rate[2] < 0.9 * vx[2]
+    with pytest.raises(ValueError, match="set ball_progress too"):
+        cls(ball_own_approach=True)
+
+
 def test_ball_facing_pays_the_cosine_between_the_kickers_heading_and_the_ball():
     """KickAndDefend's ball_facing_weight: on scripted states (the kicker upright, turned by a yaw, the ball 2 m away
     at a bearing), the kicker is paid weight x cos(bearing - yaw) a step more than without it; the keeper nothing."""

@@ -14,10 +14,16 @@ KEEPER_AREA = 2.5  # the keeper must stay within this distance of its goal line
 BALL_RADIUS, BALL_Z = 0.15, 0.35
 DOWN_Z = 0.8  # a humanoid whose torso is below this is down
 BACK_SPEED = 1.0  # a ball moving back (vx < 0) faster than this (m/s) is saved
+MOUTH_AIM = 2.0  # ball_to_mouth measures the ball's distance to the goal line's stretch |y| <= this (inside the posts)
 # Damping of each of the ball's six dofs. A rolling ball turns as it goes and its inertia is small
 # (0.0009), so the rotational damping is what slows it: at 0.001 a ball sent at 2 m/s slides, then
 # rolls about 3.6 m in 5 s (at 0.01, until 2026-12-21, it stopped after 0.5 m).
 BALL_DAMPING = 0.001
+
+
+def to_mouth(bpos):
+    """(N,) the ball's distance in the ground plane to the goal line's stretch |y| <= MOUTH_AIM (ball_to_mouth)."""
+    return np.hypot(GOAL_X - bpos[:, 0], bpos[:, 1] - np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM))
 
 
 class KickAndDefend(Game):
@@ -74,7 +80,14 @@ class KickAndDefend(Game):
     the curriculum is for learning the kick before the steering. `ball_ahead_angle` (0) and
     `ball_ahead_distance` (1.5) widen it for the steering: the curriculum's ball lies at rest
     U(0.5, distance) m from the kicker at a bearing U(-angle, angle) off its heading (+x; with
-    angle 0, straight ahead and within 0.25 m of its y, as above).
+    angle 0, straight ahead and within 0.25 m of its y, as above). Two refinements of
+    `ball_progress` (both False, and both need it): `ball_own_approach` (the approach term pays
+    only the kicker's own velocity toward the ball, the ball held where it is: a kick that sends
+    the ball away then costs the kicker nothing, where the change of their distance charges it
+    the ball's speed and so cancels the ball-goal term's pay at equal weights) and
+    `ball_to_mouth` (the ball-goal term measures the ball's distance to the goal line's stretch
+    |y| <= 2, inside the posts, instead of to the line: a quarter of the rules' balls start
+    beside the mouth, |y| > 3, and a ball pushed straight on from there misses).
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch. The ball's
@@ -105,6 +118,8 @@ class KickAndDefend(Game):
         "ball_ahead_prob",
         "ball_ahead_angle",
         "ball_ahead_distance",
+        "ball_own_approach",
+        "ball_to_mouth",
     )
     mask = slice(354, 378)
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
@@ -120,6 +135,9 @@ class KickAndDefend(Game):
             raise ValueError(f"ball_ahead_angle must lie in [0, pi], got {self.ahead_angle}")
         if not self.ahead_distance >= 0.5:
             raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
+        for name in ("ball_own_approach", "ball_to_mouth"):
+            if getattr(o, name) and not o.ball_progress:
+                raise ValueError(f"{name} refines ball_progress's terms: set ball_progress too")
         if self.ahead_prob:
             self.num_placement_draws = 9
 
@@ -210,9 +228,16 @@ class KickAndDefend(Game):
         terms["reward_ball_goal"] = np.stack([-to_goal, to_goal], 1)
         kick_dist = np.linalg.norm(a.com[:, KICKER, :2] - bpos[:, :2], axis=1)
         terms["reward_ball_distance"] = np.stack([-kick_dist, np.zeros(self.n)], 1)
-        if self.options is not None and self.options.ball_progress:  # the same terms a step earlier, per second
-            prev_dist = np.linalg.norm(prev_com[:, KICKER, :2] - self.prev_ball[:, :2], axis=1)
-            moved = (bpos[:, 0] - self.prev_ball[:, 0]) / a.physics.dt
+        o = self.options
+        if o is not None and o.ball_progress:  # the same terms a step earlier, per second
+            # ball_own_approach: the kicker's own step toward the ball, measured to where the ball is now
+            prev_dist = np.linalg.norm(
+                prev_com[:, KICKER, :2] - (bpos if o.ball_own_approach else self.prev_ball)[:, :2], axis=1
+            )
+            if o.ball_to_mouth:
+                moved = (to_mouth(self.prev_ball) - to_mouth(bpos)) / a.physics.dt
+            else:
+                moved = (bpos[:, 0] - self.prev_ball[:, 0]) / a.physics.dt
             self.term_rates = {
                 "reward_ball_goal": np.stack([moved, -moved], 1),
                 "reward_ball_distance": np.stack([(prev_dist - kick_dist) / a.physics.dt, np.zeros(self.n)], 1),
