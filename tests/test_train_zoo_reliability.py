@@ -95,11 +95,18 @@ def evaluator_actions(env_id, agent0, agent1):
     return obs, [run.agents[s].act(obs[:, s].astype(np.float32)) for s in (0, 1)]
 
 
+def assert_same_actions(got, want):
+    """Equal to float32 rounding, not bit for bit: the trainer batches 2 rows per opponent group, the
+    evaluator 4, and a BLAS may sum in another order for another batch size (measured: up to 2e-6 on
+    an AMD EPYC); a wrong seat, frame or normaliser moves actions by far more."""
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-5)
+
+
 def assert_same_as_evaluator(env_id, opponent, agent0, agent1):
     obs, want = evaluator_actions(env_id, agent0, agent1)
     got = train_zoo_actions(env_id, opponent, obs)
-    np.testing.assert_array_equal(got[1][:2], want[1][:2])  # opponent in seat agent1
-    np.testing.assert_array_equal(got[0][2:], want[0][2:])  # opponent in seat agent0
+    assert_same_actions(got[1][:2], want[1][:2])  # opponent in seat agent1
+    assert_same_actions(got[0][2:], want[0][2:])  # opponent in seat agent0
     assert np.isnan(got[0][:2]).all() and np.isnan(got[1][2:]).all()  # the learner's seats are left alone
 
 
@@ -143,8 +150,8 @@ def test_snapshot_opponent_acts_as_the_evaluators_agent(env_id, tmp_path):
         ]
         got = [np.full((4, 17), np.nan), np.full((4, 17), np.nan)]
         tz.opponent_actions(opponents, obs, seat, got)
-        np.testing.assert_array_equal(got[1][:2], want[1][:2])
-        np.testing.assert_array_equal(got[0][2:], want[0][2:])
+        assert_same_actions(got[1][:2], want[1][:2])
+        assert_same_actions(got[0][2:], want[0][2:])
 
 
 def test_asymmetric_checkpoint_plays_only_its_own_seat(tmp_path):
