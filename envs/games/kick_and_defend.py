@@ -244,7 +244,7 @@ class KickAndDefend(Game):
             }
             self.prev_ball = bpos.copy()
 
-        if self.options is not None and self.options.ball_facing_weight:  # the kicker's heading: its torso's x axis
+        if o is not None and o.ball_facing_weight:  # the kicker's heading: its torso's x axis
             to_ball = (bpos[:, :2] - a.com[:, KICKER, :2]) / np.maximum(kick_dist, 1e-9)[:, None]
             head = a.root_xmat[:, KICKER][:, [0, 3]]
             head = head / np.maximum(np.linalg.norm(head, axis=1), 1e-9)[:, None]
