@@ -149,6 +149,9 @@ def load_victim(args, obs_dim, act_dim):
         raise CheckpointError(f"--victim {args.victim}: {e}")
     if policy.obs_clip != 10.0:  # the training loop clips normalised observations at 10, as every script here
         raise CheckpointError(f"--victim {args.victim}: clips its observations at {policy.obs_clip}, this script at 10")
+    if policy.heading is not None:  # its network reads more than the observation (envs.policy.heading_inputs)
+        raise CheckpointError(f"--victim {args.victim}: has heading inputs (train_zoo --heading-inputs); "
+                              "this script feeds the observation only")
     return policy, meta
 
 
@@ -239,17 +242,22 @@ def standardize(x):
 
 
 class Agent(nn.Module):
-    def __init__(self, obs_dim, act_dim, hidden=(64, 64)):
+    def __init__(self, obs_dim, act_dim, hidden=(64, 64), mean_bound=None):
         super().__init__()
         self.critic = mlp([obs_dim, 64, 64, 1], out_std=1.0)
         self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
         self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
+        self.mean_bound = mean_bound  # a victim with a squashed mean (the humanoids') keeps it: bound * tanh
 
     def get_value(self, x):
         return self.critic(x)
 
-    def get_action_and_value(self, x, action=None):
+    def mean(self, x):
         action_mean = self.actor_mean(x)
+        return action_mean if self.mean_bound is None else self.mean_bound * torch.tanh(action_mean)
+
+    def get_action_and_value(self, x, action=None):
+        action_mean = self.mean(x)
         action_logstd = self.actor_logstd.expand_as(action_mean)
         action_std = torch.exp(action_logstd)
         probs = Normal(action_mean, action_std)
@@ -260,7 +268,7 @@ class Agent(nn.Module):
     def sample_action(self, x):
         """The rollout's per-step call: the same draw as get_action_and_value's, without the critic and
         the distribution object (their per-call overhead was most of the step's torch time)."""
-        action_mean = self.actor_mean(x)
+        action_mean = self.mean(x)
         return torch.normal(action_mean, torch.exp(self.actor_logstd).expand_as(action_mean))
 
 
@@ -345,7 +353,7 @@ if __name__ == "__main__":
     torch.backends.cudnn.deterministic = args.torch_deterministic
     torch.set_num_threads(1)
 
-    agent = Agent(obs_dim, act_dim, victim.hidden)
+    agent = Agent(obs_dim, act_dim, victim.hidden, victim.mean_bound)
     # the victim's actor, all of it trained (the released code trained only the log-std: flaw 5); the critic is new
     agent.actor_mean.load_state_dict(victim.actor_mean.state_dict())
     agent.actor_logstd.data.copy_(victim.actor_logstd.data)

@@ -327,3 +327,31 @@ def test_the_script_shares_the_attack_scripts_building_blocks():
     for gone in ("VictimValue", "victim_value", "shaped_reward", "dense_coef", "combined_advantage"):
         assert gone not in text, gone
     assert 'controlled="victim"' in text
+
+
+def test_a_squashed_victim_is_retrained_squashed(tmp_path):
+    """The humanoid victims squash their mean (train_zoo --tanh-mean: 0.4 tanh): the retraining
+    agent starts acting as the victim does, and the retrained checkpoint keeps the squash."""
+    env_id = "SumoHumans-v0"
+    zoo1 = os.path.join(ROOT, "envs", "zoo", env_id, "agent0_1.pt")
+    victim, _ = load_policy(zoo1)
+    assert victim.mean_bound is not None
+    mod = load("adv_retrain")
+    agent = mod.Agent(victim.obs_dim, victim.act_dim, victim.hidden, victim.mean_bound)
+    agent.actor_mean.load_state_dict(victim.actor_mean.state_dict())
+    x = torch.randn(64, victim.obs_dim) * 3  # normalised inputs, large enough to saturate some outputs
+    assert torch.allclose(agent.mean(x), victim.mean_bound * torch.tanh(victim.actor_mean(x)), atol=1e-6)
+    assert (victim.actor_mean(x).abs() > victim.mean_bound).any()  # where unsquashed and squashed differ
+
+    adversary = str(tmp_path / "attacker.pt")  # a fresh network in the attacker's seat
+    save_policy(adversary, Policy(victim.obs_dim, victim.act_dim), env_id=env_id, seat="agent1", action_bound=0.4)
+    run_dir = tmp_path / "run"
+    tiny = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--update-epochs", "1"]
+    args = [*tiny, "--total-timesteps", "128", "--adversary", adversary, "--save-model", "--eval-episodes", "1"]
+    p = run_script("adv_retrain", "--env-id", env_id, *args, "--run-dir", str(run_dir))
+    assert p.returncode == 0, p.stderr[-3000:]
+    retrained, _ = load_policy(str(run_dir / "policy.pt"), env_id=env_id, seat="agent0")
+    assert retrained.mean_bound == victim.mean_bound
+    for k, v in victim.state_dict().items():
+        if k.startswith("actor_mean"):
+            assert (v - retrained.state_dict()[k]).abs().max() < 0.05, k  # retrained from zoo:1
