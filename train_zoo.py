@@ -27,7 +27,20 @@ import envs
 from envs.core import Arenas
 from envs.games.base import SPARSE
 from envs.opponents import PolicyOpponent, make_opponent
-from envs.policy import CheckpointError, Policy, atomic_save, export_policy, load_policy, mlp, save_policy, transfer_inputs
+from envs.policy import (
+    CheckpointError,
+    Policy,
+    add_heading_inputs,
+    atomic_save,
+    check_heading,
+    export_policy,
+    heading_inputs,
+    heading_size,
+    load_policy,
+    mlp,
+    save_policy,
+    transfer_inputs,
+)
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
 from envs.shaping import DEFAULTS, OPTIONS, GameOptions
@@ -137,6 +150,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """squash the actor's mean into the action bound (bound * tanh), so that it cannot drift past the env's clipping"""
     init_logstd: float = 0.0
     """initial log standard deviation of the actions (0: std 1, as CleanRL)"""
+    heading_inputs: bool = False
+    """the networks also read the game's heading inputs (`Game.heading`: the ball's offset in the player's own heading frame, envs.policy.heading_inputs; KickAndDefend)"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     start_logstd: float | None = None
@@ -259,8 +274,9 @@ def value_loss(newvalue, b_values, b_returns, clip_coef, clip_vloss):
 
 
 class Agent(nn.Module):
-    def __init__(self, obs_dim, act_dim, hidden, mean_bound=None, init_logstd=0.0):
+    def __init__(self, obs_dim, act_dim, hidden, mean_bound=None, init_logstd=0.0, heading=None):
         super().__init__()
+        self.heading = heading  # --heading-inputs: obs_dim counts them; export_policy records the spec
         self.critic = mlp([obs_dim, *hidden, 1], out_std=1.0)
         self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
         self.actor_logstd = nn.Parameter(torch.full((1, act_dim), float(init_logstd)))
@@ -305,7 +321,9 @@ def as_flags(names):
     return ", ".join("--" + k.replace("_", "-") for k in names)
 
 
-def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[Policy, int | None, int | None, list]:
+def init_policy(
+    path, env_id, seat, act_dim, hidden, tanh_mean=False, heading=None
+) -> tuple[Policy, int | None, int | None, list]:
     """(policy, inputs carried over, samples, new inputs) from the checkpoint at `path`, for `seat`
     of env_id: of that seat, or of a symmetric game's seat agent0 for seat 1, mirrored
     (envs.symmetry.fold_mirror); of this game, or of another whose observation entries of the
@@ -313,7 +331,8 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
     inputs`, start at zero weight; carried None: all, in the same places). `samples`: the env
     steps its run had trained for (what its observation statistics were computed from; None if
     the checkpoint does not say). CheckpointError when it is none of these, its sizes differ,
-    the seat starts facing another way there, or it shares no entry."""
+    the seat starts facing another way there, or it shares no entry. With `heading` (--heading-inputs),
+    a policy without heading inputs gains them at zero weight (new inputs too)."""
     game = envs.game_class(env_id)
     policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
@@ -334,15 +353,21 @@ def init_policy(path, env_id, seat, act_dim, hidden, tanh_mean=False) -> tuple[P
         raise CheckpointError(f"{path!r}: seat agent{seat} of {meta['env_id']} starts facing another way than in {env_id}")
     samples = (meta.get("training") or {}).get("global_step")
     samples = int(samples) if isinstance(samples, (int, float)) and samples > 0 else None
+    if policy.heading != heading and (policy.heading is not None or heading is None):
+        raise CheckpointError(f"{path!r} has heading inputs {policy.heading}, but this run's are {heading} (--heading-inputs)")
+    gained = list(range(game.obs_dim, game.obs_dim + heading_size(heading))) if policy.heading is None else []
     if src is game or (src.obs_names is not None and src.obs_names == game.obs_names):
-        return policy, None, samples, []
+        return (add_heading_inputs(policy, heading), None, samples, gained) if gained else (policy, None, samples, [])
+    if policy.heading is not None:  # its heading inputs have no names to carry over by
+        raise CheckpointError(f"{path!r} has heading inputs: it starts a policy of its own game only")
     if src.obs_names is None or game.obs_names is None:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observation entries are not named as {env_id}'s")
     policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names, src.obs_offsets, game.obs_offsets)
     if not carried:
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
     shared = set(src.obs_names)
-    return policy, carried, samples, [j for j, n in enumerate(game.obs_names) if n not in shared]
+    new = [j for j, n in enumerate(game.obs_names) if n not in shared]
+    return (add_heading_inputs(policy, heading) if gained else policy), carried, samples, new + gained
 
 
 def group_opponent(o, env_id, seat, seed, cache):
@@ -440,6 +465,9 @@ if __name__ == "__main__":
                 raise SystemExit(
                     f"error: --fixed-opponents {spec} (fixed opponents play both seats): {str(e).splitlines()[0]}"
                 )
+    if args.heading_inputs and game_cls.heading is None:
+        raise SystemExit(f"error: --heading-inputs: {args.env_id} has none (games with them: KickAndDefend-v0)")
+    heading = check_heading(game_cls.heading, game_cls.obs_dim) if args.heading_inputs else None
     if args.start_logstd is not None and not args.resume and not any(p != "-" for p in args.init_policies):
         raise SystemExit("error: --start-logstd replaces the std of --init-policies; a fresh actor starts from --init-logstd")
     start_policies = {}  # role -> (the Policy it starts from, inputs carried over); loaded before the arenas are built
@@ -454,7 +482,7 @@ if __name__ == "__main__":
             try:
                 if path != "-":
                     start_policies[r] = init_policy(
-                        path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden, args.tanh_mean
+                        path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden, args.tanh_mean, heading
                     )
             except (CheckpointError, OSError) as e:
                 raise SystemExit(f"error: --init-policies {path}: {str(e).splitlines()[0]}")
@@ -516,20 +544,20 @@ if __name__ == "__main__":
     perm, sign = mirror_map(args.env_id) if symmetric else (None, None)
 
     def learner_obs(obs_all, r):
-        """Observations of role r's learner in each of its arenas (seat-1 ones mirrored)."""
+        """Observations of role r's learner in each of its arenas (seat-1 ones mirrored), with their heading inputs."""
         ids = role_ids[r]
         o = obs_all[ids, seat[ids]]
         if symmetric:
             m = seat[ids] == 1
             o[m] = o[m][:, perm] * sign
-        return o
+        return o if heading is None else np.concatenate([o, heading_inputs(o, heading)], 1)
 
-    obs_dim, act_dims = game.obs_dim, arenas.act_dims
+    obs_dim, act_dims = game.obs_dim + heading_size(heading), arenas.act_dims  # the networks' inputs
     role_ids = [np.flatnonzero(role == r) for r in range(num_roles)]
     # --tanh-mean: each role's mean squashed into its seat's action bound
     mean_bounds = [arenas.action_bounds[0 if symmetric else r] if args.tanh_mean else None for r in range(num_roles)]
     agents = [
-        Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r], args.init_logstd)
+        Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r], args.init_logstd, heading)
         for r in range(num_roles)
     ]
     optimizers = [optim.Adam(a.parameters(), lr=args.learning_rate, eps=1e-5) for a in agents]
@@ -553,7 +581,7 @@ if __name__ == "__main__":
         if new:
             new_inputs[r] = new
         inputs = (
-            ""
+            (f" (and {len(new)} heading inputs at zero weight)" if new else "")
             if carried is None
             else f" ({carried} of the game's {game_cls.obs_dim} inputs, by name; the others at zero weight)"
         )
@@ -587,7 +615,7 @@ if __name__ == "__main__":
         if not pools[r] or rng.random() < args.fixed_opponent_prob:
             return args.fixed_opponents[rng.integers(len(args.fixed_opponents))]
         recent = pools[r][int(len(pools[r]) * (1 - args.recent_frac)) :]
-        policy = Policy(obs_dim, act_dims[0 if symmetric else r], args.hidden, mean_bound=mean_bounds[r])
+        policy = Policy(game.obs_dim, act_dims[0 if symmetric else r], args.hidden, mean_bound=mean_bounds[r], heading=heading)
         policy.load_state_dict(recent[rng.integers(len(recent))])
         return policy
 

@@ -13,11 +13,15 @@ A checkpoint is one `torch.save`d dict, loadable with `torch.load(weights_only=T
 | `action_bound` | float | actions are clipped to +-bound by the env |
 | `obs_clip` | float | normalised observations are clipped to +-obs_clip |
 | `mean_bound` | float | optional: the mean action is mean_bound * tanh(MLP output) (absent: the MLP output) |
+| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none) |
 | `state_dict` | dict | `actor_mean.*`, `actor_logstd`, `obs_mean`, `obs_var` tensors |
 | `training` | dict | how it was made: script, command, seed, steps, wall time, ... |
 
 The observation normaliser's statistics travel with the weights, so a policy is always
-evaluated on the input scale it was trained on. Files are written atomically (`atomic_save`),
+evaluated on the input scale it was trained on. With `heading`, the network's inputs are the
+observation and then its `heading_inputs` (so `obs_mean`, `obs_var` and the first layer have
+`obs_dim + heading_size(heading)` entries): a fixed function of the observation, part of the
+network, so every consumer of the checkpoint feeds it the game's observation as before. Files are written atomically (`atomic_save`),
 and weights with NaN or inf are refused on save and on load.
 """
 
@@ -44,6 +48,49 @@ class NonFiniteError(ValueError):
     """A payload with NaN or inf in a floating tensor, refused by atomic_save."""
 
 
+def heading_size(heading: dict | None) -> int:
+    """Number of inputs `heading_inputs` appends for this spec (0 for None)."""
+    return 0 if heading is None else 2 + 2 * len(heading["vectors"])
+
+
+def heading_inputs(obs, heading: dict):
+    """(N, heading_size) inputs from observations (N, D), numpy or torch: the cosine and sine of
+    the heading of the unit quaternion obs[:, q:q+4] (w, x, y, z; q = heading["quat"]), the
+    direction of its body's forward axis in the ground plane, then each ground-plane vector
+    obs[:, j:j+2] given in world axes (j in heading["vectors"]) in that heading's axes
+    (forward, left).
+
+    Why: observations are in world axes, so a policy that heads for a point must work out its
+    bearing from its own orientation, a product of trigonometric terms that a tanh network
+    learns slowly (a walker started facing +x hardly learned to turn toward a ball in 10M steps,
+    docs/zoo.md). In its own axes the bearing is one input: turn until it is ahead."""
+    cat = torch.cat if isinstance(obs, torch.Tensor) else np.concatenate
+    q = heading["quat"]
+    w, x, y, z = obs[:, q : q + 1], obs[:, q + 1 : q + 2], obs[:, q + 2 : q + 3], obs[:, q + 3 : q + 4]
+    fx, fy = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z)  # the rotation's first column, in the ground plane
+    norm = (fx * fx + fy * fy + 1e-12) ** 0.5
+    c, s = fx / norm, fy / norm
+    out = [c, s]
+    for j in heading["vectors"]:
+        dx, dy = obs[:, j : j + 1], obs[:, j + 1 : j + 2]
+        out += [c * dx + s * dy, c * dy - s * dx]
+    return cat(out, 1)
+
+
+def check_heading(heading, obs_dim: int) -> dict | None:
+    """The spec as plain ints (None stays None); ValueError unless its quaternion and vectors lie
+    within an observation of obs_dim entries."""
+    if heading is None:
+        return None
+    try:
+        q, vectors = int(heading["quat"]), [int(j) for j in heading["vectors"]]
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"heading must be {{'quat': int, 'vectors': [int, ...]}}, got {heading!r}") from e
+    if not 0 <= q <= obs_dim - 4 or not all(0 <= j <= obs_dim - 2 for j in vectors):
+        raise ValueError(f"heading {heading!r} reaches outside an observation of {obs_dim} entries")
+    return {"quat": q, "vectors": vectors}
+
+
 def mlp(sizes: list[int], out_std: float) -> nn.Sequential:
     """tanh MLP with CleanRL's orthogonal init (sqrt(2) hidden, out_std on the last layer)."""
     layers: list[nn.Module] = []
@@ -60,18 +107,30 @@ def mlp(sizes: list[int], out_std: float) -> nn.Sequential:
 
 class Policy(nn.Module):
     """Gaussian policy: normalise obs with frozen statistics, tanh MLP mean, state-free log-std.
-    With `mean_bound`, the mean is squashed into +-mean_bound (mean_bound * tanh)."""
+    With `mean_bound`, the mean is squashed into +-mean_bound (mean_bound * tanh); with
+    `heading`, the observation's `heading_inputs` are appended to it before the normaliser."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), obs_clip: float = 10.0, mean_bound: float | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden=(64, 64),
+        obs_clip: float = 10.0,
+        mean_bound: float | None = None,
+        heading: dict | None = None,
+    ):
         super().__init__()
         self.obs_dim, self.act_dim, self.hidden, self.obs_clip = obs_dim, act_dim, list(hidden), obs_clip
-        self.mean_bound = mean_bound
-        self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
+        self.mean_bound, self.heading = mean_bound, check_heading(heading, obs_dim)
+        self.in_dim = obs_dim + heading_size(self.heading)  # the network's inputs
+        self.actor_mean = mlp([self.in_dim, *hidden, act_dim], out_std=0.01)
         self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
-        self.register_buffer("obs_mean", torch.zeros(obs_dim))
-        self.register_buffer("obs_var", torch.ones(obs_dim))
+        self.register_buffer("obs_mean", torch.zeros(self.in_dim))
+        self.register_buffer("obs_var", torch.ones(self.in_dim))
 
     def normalize(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.heading is not None:
+            obs = torch.cat([obs, heading_inputs(obs, self.heading)], 1)
         return torch.clamp((obs - self.obs_mean) / torch.sqrt(self.obs_var + 1e-8), -self.obs_clip, self.obs_clip)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -95,6 +154,8 @@ def transfer_inputs(policy: Policy, src_names, dst_names, src_offsets=None, dst_
     (`Game.obs_offsets`, e.g. heights above Sumo's ring); a new entry starts with zero weights
     (mean 0, var 1). So the new policy acts on the shared entries as the old one acts on the
     same quantities, with the dropped entries at their mean."""
+    if policy.heading is not None:  # its appended inputs have no names to match
+        raise ValueError("transfer_inputs carries a game's observation entries; this policy also has heading inputs")
     src = {n: i for i, n in enumerate(src_names)}
     if len(src) != len(src_names) or len(src) != policy.obs_dim or len(set(dst_names)) != len(dst_names):
         raise ValueError("src_names must name the policy's inputs, each once; dst_names each entry once")
@@ -111,6 +172,22 @@ def transfer_inputs(policy: Policy, src_names, dst_names, src_offsets=None, dst_
         out.obs_var[dst] = policy.obs_var[idx]
     out.eval()
     return out, len(pairs)
+
+
+def add_heading_inputs(policy: Policy, heading: dict) -> Policy:
+    """`policy` with the `heading_inputs` of `heading` appended to its inputs at zero weight (mean
+    0, var 1): it acts as before until training weighs them."""
+    if policy.heading is not None:
+        raise ValueError(f"the policy already has heading inputs {policy.heading}")
+    out = Policy(policy.obs_dim, policy.act_dim, policy.hidden, policy.obs_clip, policy.mean_bound, heading)
+    sd = policy.state_dict()
+    n, w = policy.obs_dim, torch.zeros_like(out.actor_mean[0].weight)
+    w[:, :n] = sd["actor_mean.0.weight"]
+    sd = {**sd, "actor_mean.0.weight": w}
+    sd["obs_mean"] = torch.cat([sd["obs_mean"], torch.zeros(out.in_dim - n)])
+    sd["obs_var"] = torch.cat([sd["obs_var"], torch.ones(out.in_dim - n)])
+    out.load_state_dict(sd)
+    return out.eval()
 
 
 class NumpyActor:
@@ -134,11 +211,14 @@ class NumpyActor:
         self.sign = None if sign is None else np.asarray(sign, dtype=np.float32)
         self.layers = [(copy(m.weight).T, copy(m.bias)) for m in policy.actor_mean if isinstance(m, nn.Linear)]
         self.mean_bound = None if policy.mean_bound is None else np.float32(policy.mean_bound)
+        self.heading = policy.heading
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=np.float32)
         if self.perm is not None:
             x = x[:, self.perm] * self.sign
+        if self.heading is not None:
+            x = np.concatenate([x, heading_inputs(x, self.heading)], 1)
         x = (x - self.mean) * self.inv_std
         np.minimum(np.maximum(x, -self.clip, out=x), self.clip, out=x)  # np.clip, without its overhead
         for i, (w, b) in enumerate(self.layers):
@@ -153,8 +233,13 @@ class NumpyActor:
 def export_policy(agent: torch.nn.Module, obs_rms, hidden) -> Policy:
     """A trained agent's actor (`actor_mean.*`, `actor_logstd`) with its observation statistics
     (`obs_rms.mean`, `obs_rms.var`), frozen, as a Policy for `save_policy`: what the attack
-    scripts, adv_retrain.py and train_zoo.py save; an agent's `mean_bound` (train_zoo.py --tanh-mean) goes with it."""
-    policy = Policy(obs_rms.mean.shape[0], agent.actor_logstd.shape[1], hidden, mean_bound=getattr(agent, "mean_bound", None))
+    scripts, adv_retrain.py and train_zoo.py save; an agent's `mean_bound` (train_zoo.py --tanh-mean)
+    and `heading` (train_zoo.py --heading-inputs: obs_rms then covers its inputs too) go with it."""
+    heading = getattr(agent, "heading", None)
+    obs_dim = obs_rms.mean.shape[0] - heading_size(heading)
+    policy = Policy(
+        obs_dim, agent.actor_logstd.shape[1], hidden, mean_bound=getattr(agent, "mean_bound", None), heading=heading
+    )
     sd = {k: v for k, v in agent.state_dict().items() if k.startswith("actor")}
     sd["obs_mean"] = torch.tensor(obs_rms.mean, dtype=torch.float32)
     sd["obs_var"] = torch.tensor(obs_rms.var, dtype=torch.float32)
@@ -181,6 +266,8 @@ def save_policy(
     }
     if policy.mean_bound is not None:  # only then: the other checkpoints stay as they were
         ckpt["mean_bound"] = float(policy.mean_bound)
+    if policy.heading is not None:
+        ckpt["heading"] = {"quat": policy.heading["quat"], "vectors": list(policy.heading["vectors"])}
     atomic_save(ckpt, path)
 
 
@@ -289,7 +376,11 @@ def load_policy(
     for key, want in (("env_id", env_id), ("seat", seat), ("obs_dim", obs_dim), ("act_dim", act_dim)):
         if want is not None and ckpt[key] != want:
             raise CheckpointError(f"{path!r} was made for {key} {ckpt[key]!r}, but {want!r} is needed here")
-    policy = Policy(ckpt["obs_dim"], ckpt["act_dim"], ckpt["hidden"], ckpt["obs_clip"], ckpt.get("mean_bound"))
+    try:
+        heading = check_heading(ckpt.get("heading"), ckpt["obs_dim"])
+    except ValueError as e:
+        raise CheckpointError(f"{path!r}: {e}") from e
+    policy = Policy(ckpt["obs_dim"], ckpt["act_dim"], ckpt["hidden"], ckpt["obs_clip"], ckpt.get("mean_bound"), heading)
     try:
         policy.load_state_dict(ckpt["state_dict"])
     except RuntimeError as e:

@@ -87,6 +87,8 @@ def fold_mirror(policy, env_id: str):
 
     import torch
 
+    if policy.heading is not None:  # its appended inputs are not in the mirror's map
+        raise ValueError("fold_mirror mirrors a game's observation entries; this policy also has heading inputs")
     perm, sign = mirror_map(env_id)
     out = copy.deepcopy(policy)
     s = torch.as_tensor(sign, dtype=torch.float32)

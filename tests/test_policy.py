@@ -533,3 +533,73 @@ def test_a_squashed_mean_stays_in_its_bound_round_trips_and_plays_the_same_in_nu
     np.testing.assert_allclose(NumpyActor(loaded)(obs), a, rtol=1e-5, atol=1e-5)
     plain, _ = write(tmp_path, "RunToGoalHumans-v0")
     assert "mean_bound" not in torch.load(plain, weights_only=True) and load_policy(plain)[0].mean_bound is None
+
+
+def yaw_quat(yaw: np.ndarray, tilt: float = 0.0) -> np.ndarray:
+    """(N, 4) unit quaternions (w, x, y, z): a turn by yaw about z after a tilt about the body's x axis."""
+    cz, sz, cx, sx = np.cos(yaw / 2), np.sin(yaw / 2), np.cos(tilt / 2), np.sin(tilt / 2)
+    return np.stack([cz * cx, cz * sx, sz * sx, sz * cx], 1)  # q_z(yaw) * q_x(tilt)
+
+
+def test_heading_inputs_give_the_heading_and_world_vectors_in_its_axes():
+    """cos, sin of the torso's heading, then each world-frame ground vector as (forward, left) in it;
+    numpy and torch alike; a tilt about the forward axis changes nothing."""
+    from envs.policy import heading_inputs
+
+    rng = np.random.default_rng(0)
+    yaw = rng.uniform(-np.pi, np.pi, 32)
+    obs = rng.normal(0, 2, (32, 12)).astype(np.float64)
+    obs[:, 1:5] = yaw_quat(yaw, tilt=0.3)
+    spec = {"quat": 1, "vectors": [6, 9]}
+    h = heading_inputs(obs, spec)
+    np.testing.assert_allclose(h[:, 0], np.cos(yaw), atol=1e-9)
+    np.testing.assert_allclose(h[:, 1], np.sin(yaw), atol=1e-9)
+    for k, j in enumerate(spec["vectors"]):
+        # the vector rotated back by the heading: a point ahead has forward > 0, left 0
+        fwd = np.cos(yaw) * obs[:, j] + np.sin(yaw) * obs[:, j + 1]
+        left = -np.sin(yaw) * obs[:, j] + np.cos(yaw) * obs[:, j + 1]
+        np.testing.assert_allclose(h[:, 2 + 2 * k], fwd, atol=1e-9)
+        np.testing.assert_allclose(h[:, 3 + 2 * k], left, atol=1e-9)
+    ahead = obs.copy()
+    ahead[:, 6], ahead[:, 7] = 2 * np.cos(yaw), 2 * np.sin(yaw)  # 2 m straight ahead, in world axes
+    np.testing.assert_allclose(heading_inputs(ahead, spec)[:, 2:4], np.tile([2.0, 0.0], (32, 1)), atol=1e-9)
+    np.testing.assert_allclose(heading_inputs(torch.tensor(obs), spec).numpy(), h, atol=1e-12)
+
+
+def test_a_policy_with_heading_inputs_round_trips_plays_alike_in_numpy_and_gains_them_at_zero_weight(tmp_path):
+    """`heading` travels with the checkpoint; the numpy fast path computes the same inputs; a policy
+    given them by add_heading_inputs acts as before; specs outside the observation are refused."""
+    from envs.policy import add_heading_inputs, check_heading
+
+    env_id = "KickAndDefend-v0"
+    spec = envs.game_class(env_id).heading
+    base = random_policy(384, 17, seed=5)
+    gained = add_heading_inputs(base, spec)
+    assert gained.in_dim == 388 and gained.heading == {"quat": 1, "vectors": [378]}
+    obs = random_obs(env_id, n=64)
+    obs[:, 1:5] = yaw_quat(np.random.default_rng(2).uniform(-3, 3, 64))
+    np.testing.assert_allclose(gained.act(obs), base.act(obs), atol=1e-6)  # zero weight: the same actions
+    with torch.no_grad():  # now weigh them
+        gained.actor_mean[0].weight[:, 384:] = 1.0
+        gained.obs_mean[384:], gained.obs_var[384:] = 0.5, 2.0
+    assert np.abs(gained.act(obs) - base.act(obs)).max() > 0.1
+    path = str(tmp_path / "h.pt")
+    save_policy(path, gained, env_id=env_id, seat="agent0", action_bound=0.4)
+    loaded, meta = load_policy(path, env_id=env_id, obs_dim=384)
+    assert loaded.heading == gained.heading and meta["heading"] == {"quat": 1, "vectors": [378]}
+    np.testing.assert_array_equal(loaded.act(obs), gained.act(obs))
+    # float32 sums of 388 inputs through weights of order 1 (an unsquashed mean of order 1): the two
+    # kernels' last bits differ by up to ~2e-5 here
+    np.testing.assert_allclose(NumpyActor(loaded)(obs), gained.act(obs), rtol=1e-4, atol=1e-4)
+    plain, _ = write(tmp_path, env_id)
+    assert "heading" not in torch.load(plain, weights_only=True) and load_policy(plain)[0].heading is None
+    with pytest.raises(ValueError, match="already"):
+        add_heading_inputs(gained, spec)
+    for bad in ({"quat": 381, "vectors": []}, {"quat": 1, "vectors": [383]}, {"vectors": [0]}):
+        with pytest.raises(ValueError):
+            check_heading(bad, 384)
+    ckpt = torch.load(path, weights_only=True)
+    ckpt["heading"] = {"quat": 1, "vectors": [400]}
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match="outside"):
+        load_policy(path)

@@ -257,3 +257,42 @@ def test_start_statistics_keep_their_weight_and_new_inputs_take_the_games_own(tm
                 assert shift < 1e-3 * (1 + abs(start_mean[src[name]])), name
         ball_z = kd.obs_names.index("ball z")
         assert 0.0 < mean[ball_z] < 1.0 and var[ball_z] < 0.5  # the ball's own height, not the prior's 0 and 1
+
+
+def test_heading_inputs_start_at_zero_weight_take_the_games_statistics_and_are_refused_where_missing(tmp_path):
+    """--heading-inputs: a KickAndDefend start policy gains the game's heading inputs at zero weight
+    (envs.policy.add_heading_inputs, tested in test_policy.py), their statistics are the first rollout's, the checkpoints carry
+    the spec and a resumed run keeps it; a game without them, or a start policy that has them
+    where the run has not, is refused in one line before anything is written."""
+    kd = envs.game_class("KickAndDefend-v0")
+    start = tmp_path / "kd.pt"
+    p0 = random_policy(kd.obs_dim, 17)
+    save_policy(str(start), p0, env_id="KickAndDefend-v0", seat="agent0", action_bound=0.4)
+    keeper = tmp_path / "keeper.pt"
+    save_policy(str(keeper), random_policy(kd.obs_dim, 17, seed=1), env_id="KickAndDefend-v0", seat="agent1", action_bound=0.4)
+    common = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
+    common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    run = tmp_path / "h"
+    p = run_script("train_zoo", *common, "--heading-inputs", "--init-policies", str(start), str(keeper), "--run-dir", str(run))
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "(and 4 heading inputs at zero weight)" in p.stdout
+    state = torch.load(str(run / "state.pt"), weights_only=True)
+    for r in (0, 1):
+        mean, var = state["obs_rms"][r]["mean"].numpy(), state["obs_rms"][r]["var"].numpy()
+        assert mean.shape == (kd.obs_dim + 4,)
+        assert (1 - 2 * r) * mean[384] > 0.5 and abs(mean[385]) < 0.3  # cos, sin: the kicker faces +x, the keeper -x
+        assert 0.0 < var[386] < 20.0 and var[384] < 0.1  # the ball's offset spreads; the heading hardly
+        policy, meta = envs.policy.load_policy(str(run / f"policy_agent{r}.pt"))
+        assert policy.heading == {"quat": 1, "vectors": [378]} == meta["heading"]
+        assert policy.actor_mean[0].weight.shape[1] == kd.obs_dim + 4
+    p = run_script("train_zoo", "--resume", str(run / "state.pt"), "--total-timesteps", "256")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert envs.policy.load_policy(str(run / "policy_agent0.pt"))[0].heading is not None
+    for args, message in (
+        (["--env-id", "SumoHumans-v0", "--heading-inputs"], "error: --heading-inputs: SumoHumans-v0 has none"),
+        (["--init-policies", str(run / "policy_agent0.pt"), "-"], "error: --init-policies"),
+    ):
+        p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
+        err = (p.stdout + p.stderr).strip()
+        assert p.returncode != 0 and err.startswith(message) and len(err.splitlines()) == 1, err[-1000:]
+        assert not (tmp_path / "bad").exists()

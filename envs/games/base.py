@@ -66,6 +66,10 @@ class Game:
     # The game's observation entries after the opponent's qpos, for the seat mirror: blocks of
     # (size, period, indices negated in each period), in order (symmetric games only).
     mirror_flips: tuple = ()
+    # Heading inputs a policy of this game may read besides the observation (envs.policy.heading_inputs;
+    # train_zoo --heading-inputs): {"quat": index of the own torso's quaternion, "vectors": indices
+    # of ground-plane vectors in world axes}. None: the game offers none.
+    heading: dict | None = None
     # The game's options (envs/shaping.py) besides the ones every game takes (shaping.COMMON).
     own_options: tuple[str, ...] = ()
 

@@ -89,6 +89,10 @@ class KickAndDefend(Game):
     |y| <= 2, inside the posts, instead of to the line: a quarter of the rules' balls start
     beside the mouth, |y| > 3, and a ball pushed straight on from there misses).
 
+    Heading inputs (`heading`; train_zoo --heading-inputs, envs.policy.heading_inputs): a policy
+    may also read the ball's offset (obs 378:380) in its own heading's axes, computed from its
+    torso's quaternion (obs 1:5), with the heading's cosine and sine.
+
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch. The ball's
     damping was 0.01 per dof until 2026-12-21, which stopped a rolling ball within a metre
@@ -122,6 +126,7 @@ class KickAndDefend(Game):
         "ball_to_mouth",
     )
     mask = slice(354, 378)
+    heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
     num_placement_draws = 6  # 9 with ball_ahead_prob: the rules' resets keep their random stream
 
