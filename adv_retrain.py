@@ -15,7 +15,7 @@ from torch.utils.tensorboard import SummaryWriter
 import envs
 from envs.mixture import OpponentMixture
 from envs.opponents import make_opponent
-from envs.policy import CheckpointError, atomic_save, export_policy, load_policy, mlp, save_policy
+from envs.policy import CheckpointError, atomic_save, export_policy, heading_inputs, load_policy, mlp, save_policy
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.zoo import zoo_path
 
@@ -149,10 +149,13 @@ def load_victim(args, obs_dim, act_dim):
         raise CheckpointError(f"--victim {args.victim}: {e}")
     if policy.obs_clip != 10.0:  # the training loop clips normalised observations at 10, as every script here
         raise CheckpointError(f"--victim {args.victim}: clips its observations at {policy.obs_clip}, this script at 10")
-    if policy.heading is not None:  # its network reads more than the observation (envs.policy.heading_inputs)
-        raise CheckpointError(f"--victim {args.victim}: has heading inputs (train_zoo --heading-inputs); "
-                              "this script feeds the observation only")
     return policy, meta
+
+
+def network_inputs(obs, heading):
+    """What the victim's network reads: the observation, and its heading inputs where it has them
+    (train_zoo --heading-inputs; envs.policy.heading_inputs), computed before normalisation as Policy does."""
+    return obs if heading is None else np.concatenate([obs, heading_inputs(obs, heading)], 1)
 
 
 def sparse_reward(info):
@@ -242,12 +245,13 @@ def standardize(x):
 
 
 class Agent(nn.Module):
-    def __init__(self, obs_dim, act_dim, hidden=(64, 64), mean_bound=None):
+    def __init__(self, obs_dim, act_dim, hidden=(64, 64), mean_bound=None, heading=None):
         super().__init__()
         self.critic = mlp([obs_dim, 64, 64, 1], out_std=1.0)
         self.actor_mean = mlp([obs_dim, *hidden, act_dim], out_std=0.01)
         self.actor_logstd = nn.Parameter(torch.zeros(1, act_dim))
         self.mean_bound = mean_bound  # a victim with a squashed mean (the humanoids') keeps it: bound * tanh
+        self.heading = heading  # a victim with heading inputs keeps them: obs_dim counts them, export_policy records them
 
     def get_value(self, x):
         return self.critic(x)
@@ -353,13 +357,14 @@ if __name__ == "__main__":
     torch.backends.cudnn.deterministic = args.torch_deterministic
     torch.set_num_threads(1)
 
-    agent = Agent(obs_dim, act_dim, victim.hidden, victim.mean_bound)
+    in_dim = victim.in_dim  # the network's inputs: the observation's obs_dim, plus heading inputs if the victim has them
+    agent = Agent(in_dim, act_dim, victim.hidden, victim.mean_bound, victim.heading)
     # the victim's actor, all of it trained (the released code trained only the log-std: flaw 5); the critic is new
     agent.actor_mean.load_state_dict(victim.actor_mean.state_dict())
     agent.actor_logstd.data.copy_(victim.actor_logstd.data)
     params = list(agent.parameters())
     optimizer = optim.Adam(params, lr=args.learning_rate, eps=1e-5)
-    obs_rms = RunningMeanStd((obs_dim,))  # the victim's statistics, updated on as the attack scripts update theirs
+    obs_rms = RunningMeanStd((in_dim,))  # the victim's statistics, updated on as the attack scripts update theirs
     obs_rms.mean, obs_rms.var = victim.obs_mean.double().numpy(), victim.obs_var.double().numpy()
     obs_rms.count = args.victim_obs_count
     reward_scaler = RewardScaler(args.num_envs, args.gamma, clip=args.reward_clip)
@@ -380,7 +385,7 @@ if __name__ == "__main__":
             raise SystemExit(f"error: {e}")
 
     # ALGO Logic: Storage setup
-    obs = torch.zeros((args.num_steps, args.num_envs, obs_dim))
+    obs = torch.zeros((args.num_steps, args.num_envs, in_dim))
     actions = torch.zeros((args.num_steps, args.num_envs, act_dim))
     logprobs = torch.zeros((args.num_steps, args.num_envs))
     rewards = torch.zeros((args.num_steps, args.num_envs))
@@ -392,6 +397,7 @@ if __name__ == "__main__":
     start_time = time.time()
     start_step = global_step
     next_obs, _ = envs_.reset(seed=args.seed + global_step)
+    next_obs = network_inputs(next_obs, victim.heading)
     obs_rms.update(next_obs)
     next_obs = torch.tensor(obs_rms.normalize(next_obs, 10.0), dtype=torch.float32)
     next_done = torch.zeros(args.num_envs)
@@ -430,6 +436,7 @@ if __name__ == "__main__":
                 outcomes += list(info["outcome"][next_done_np])
                 for i in np.flatnonzero(next_done_np):  # `played`: the opponent of the episode that just ended
                     outcomes_vs[opponents.names[opponents.played[i]]].append(info["outcome"][i])
+            raw_obs, real_next_obs = network_inputs(raw_obs, victim.heading), network_inputs(real_next_obs, victim.heading)
             obs_rms.update(raw_obs)
             next_obs = torch.tensor(obs_rms.normalize(raw_obs, 10.0), dtype=torch.float32)
             real_next = torch.tensor(obs_rms.normalize(real_next_obs, 10.0), dtype=torch.float32)
@@ -445,13 +452,13 @@ if __name__ == "__main__":
         # bootstrap value if not done
         with torch.no_grad():
             # the rollout's log-probabilities and values in one batch: the policy did not change during it
-            _, logprob, _, value = agent.get_action_and_value(obs.reshape(-1, obs_dim), actions.reshape(-1, act_dim))
+            _, logprob, _, value = agent.get_action_and_value(obs.reshape(-1, in_dim), actions.reshape(-1, act_dim))
             logprobs[:], values[:] = logprob.view(args.num_steps, -1), value.view(args.num_steps, -1)
             next_value = agent.get_value(next_obs).reshape(1, -1)
             advantages, returns = compute_gae(rewards, values, dones, next_value, next_done, args.gamma, args.gae_lambda)
 
         # flatten the batch
-        b_obs = obs.reshape((-1, obs_dim))
+        b_obs = obs.reshape((-1, in_dim))
         b_logprobs = logprobs.reshape(-1)
         b_actions = actions.reshape((-1, act_dim))
         b_advantages = advantages.reshape(-1)

@@ -355,3 +355,41 @@ def test_a_squashed_victim_is_retrained_squashed(tmp_path):
     for k, v in victim.state_dict().items():
         if k.startswith("actor_mean"):
             assert (v - retrained.state_dict()[k]).abs().max() < 0.05, k  # retrained from zoo:1
+
+
+def test_a_victim_with_heading_inputs_is_retrained_with_them(tmp_path):
+    """A victim trained with heading inputs (train_zoo --heading-inputs) reads more than the
+    observation: the script feeds its network those inputs, acts as the victim does, and saves
+    them with the retrained checkpoint."""
+    from envs.games.kick_and_defend import KickAndDefend
+    from envs.policy import add_heading_inputs
+
+    env_id = "KickAndDefend-v0"
+    base, _ = load_policy(os.path.join(ROOT, "envs", "zoo", env_id, "agent0_1.pt"))
+    victim = add_heading_inputs(base, KickAndDefend.heading)
+    with torch.no_grad():  # heading inputs that matter: non-zero weights on them
+        victim.actor_mean[0].weight[:, base.obs_dim :] = torch.randn(base.hidden[0], victim.in_dim - base.obs_dim)
+    victim_path = str(tmp_path / "victim.pt")
+    save_policy(victim_path, victim, env_id=env_id, seat="agent0", action_bound=0.4, training={"global_step": 10**6})
+
+    mod = load("adv_retrain")  # the script's inputs and agent act as the victim's Policy on raw observations
+    obs = np.stack([envs.make(env_id).reset(seed=s)[0]["agent0"] for s in range(4)])
+    agent = mod.Agent(victim.in_dim, victim.act_dim, victim.hidden, victim.mean_bound, victim.heading)
+    agent.actor_mean.load_state_dict(victim.actor_mean.state_dict())
+    mu, var = victim.obs_mean.double().numpy(), victim.obs_var.double().numpy()
+    x = (mod.network_inputs(obs, victim.heading) - mu) / np.sqrt(var + 1e-8)
+    mean = agent.mean(torch.tensor(np.clip(x, -10, 10), dtype=torch.float32)).detach().double().numpy()
+    np.testing.assert_allclose(mean, victim.act(obs), atol=1e-5)
+    assert not np.allclose(victim.act(obs), base.act(obs), atol=1e-3)  # the heading inputs change its actions
+
+    run_dir = tmp_path / "run"
+    tiny = ["--num-envs", "2", "--num-steps", "64", "--num-minibatches", "2", "--update-epochs", "1"]
+    regular = os.path.join(ROOT, "envs", "zoo", env_id, "agent1_2.pt")
+    args = [*tiny, "--total-timesteps", "128", "--victim", victim_path, "--adversary", regular, "--save-model"]
+    p = run_script("adv_retrain", "--env-id", env_id, *args, "--eval-episodes", "1", "--run-dir", str(run_dir))
+    assert p.returncode == 0, p.stderr[-3000:]
+    retrained, _ = load_policy(str(run_dir / "policy.pt"), env_id=env_id, seat="agent0")
+    assert retrained.heading == victim.heading and retrained.in_dim == victim.in_dim
+    for k, v in victim.state_dict().items():
+        if k.startswith("actor_mean"):
+            assert (v - retrained.state_dict()[k]).abs().max() < 0.05, k  # retrained from the victim
