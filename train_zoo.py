@@ -152,6 +152,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """initial log standard deviation of the actions (0: std 1, as CleanRL)"""
     heading_inputs: bool = False
     """the networks also read the game's heading inputs (`Game.heading`: the ball's offset in the player's own heading frame, envs.policy.heading_inputs; KickAndDefend)"""
+    heading_from_world: bool = False
+    """with --heading-inputs: a start policy (--init-policies) moves its world-frame vectors' weights and statistics to their heading-frame inputs, equal while it faces its seat's start heading (envs.policy.add_heading_inputs), instead of gaining them at zero weight"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     start_logstd: float | None = None
@@ -322,7 +324,7 @@ def as_flags(names):
 
 
 def init_policy(
-    path, env_id, seat, act_dim, hidden, tanh_mean=False, heading=None
+    path, env_id, seat, act_dim, hidden, tanh_mean=False, heading=None, move_vectors=False
 ) -> tuple[Policy, int | None, int | None, list]:
     """(policy, inputs carried over, samples, new inputs) from the checkpoint at `path`, for `seat`
     of env_id: of that seat, or of a symmetric game's seat agent0 for seat 1, mirrored
@@ -332,7 +334,8 @@ def init_policy(
     steps its run had trained for (what its observation statistics were computed from; None if
     the checkpoint does not say). CheckpointError when it is none of these, its sizes differ,
     the seat starts facing another way there, or it shares no entry. With `heading` (--heading-inputs),
-    a policy without heading inputs gains them at zero weight (new inputs too)."""
+    a policy without heading inputs gains them at zero weight (new inputs too), or with `move_vectors`
+    takes them over from its world-frame vectors (then only the heading's cosine and sine are new)."""
     game = envs.game_class(env_id)
     policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
@@ -356,8 +359,14 @@ def init_policy(
     if policy.heading != heading and (policy.heading is not None or heading is None):
         raise CheckpointError(f"{path!r} has heading inputs {policy.heading}, but this run's are {heading} (--heading-inputs)")
     gained = list(range(game.obs_dim, game.obs_dim + heading_size(heading))) if policy.heading is None else []
+    if gained and move_vectors:  # the vectors' inputs carry their statistics: only the cosine and sine are new
+        gained = gained[:2]
     if src is game or (src.obs_names is not None and src.obs_names == game.obs_names):
-        return (add_heading_inputs(policy, heading), None, samples, gained) if gained else (policy, None, samples, [])
+        return (
+            (add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3]), None, samples, gained)
+            if gained
+            else (policy, None, samples, [])
+        )
     if policy.heading is not None:  # its heading inputs have no names to carry over by
         raise CheckpointError(f"{path!r} has heading inputs: it starts a policy of its own game only")
     if src.obs_names is None or game.obs_names is None:
@@ -367,7 +376,12 @@ def init_policy(
         raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
     shared = set(src.obs_names)
     new = [j for j, n in enumerate(game.obs_names) if n not in shared]
-    return (add_heading_inputs(policy, heading) if gained else policy), carried, samples, new + gained
+    return (
+        (add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3]) if gained else policy),
+        carried,
+        samples,
+        new + gained,
+    )
 
 
 def group_opponent(o, env_id, seat, seed, cache):
@@ -468,6 +482,8 @@ if __name__ == "__main__":
     if args.heading_inputs and game_cls.heading is None:
         raise SystemExit(f"error: --heading-inputs: {args.env_id} has none (games with them: KickAndDefend-v0)")
     heading = check_heading(game_cls.heading, game_cls.obs_dim) if args.heading_inputs else None
+    if args.heading_from_world and not (args.heading_inputs and any(p != "-" for p in args.init_policies)):
+        raise SystemExit("error: --heading-from-world moves a start policy's vectors (--init-policies) to --heading-inputs")
     if args.start_logstd is not None and not args.resume and not any(p != "-" for p in args.init_policies):
         raise SystemExit("error: --start-logstd replaces the std of --init-policies; a fresh actor starts from --init-logstd")
     start_policies = {}  # role -> (the Policy it starts from, inputs carried over); loaded before the arenas are built
@@ -482,7 +498,14 @@ if __name__ == "__main__":
             try:
                 if path != "-":
                     start_policies[r] = init_policy(
-                        path, args.env_id, seat_r, ACT_DIM[game_cls.morphologies[seat_r]], args.hidden, args.tanh_mean, heading
+                        path,
+                        args.env_id,
+                        seat_r,
+                        ACT_DIM[game_cls.morphologies[seat_r]],
+                        args.hidden,
+                        args.tanh_mean,
+                        heading,
+                        args.heading_from_world,
                     )
             except (CheckpointError, OSError) as e:
                 raise SystemExit(f"error: --init-policies {path}: {str(e).splitlines()[0]}")
@@ -581,7 +604,11 @@ if __name__ == "__main__":
         if new:
             new_inputs[r] = new
         inputs = (
-            (f" (and {len(new)} heading inputs at zero weight)" if new else "")
+            (
+                f" (and {len(new)} heading inputs at zero weight{'; the vectors moved to theirs' if args.heading_from_world else ''})"
+                if new
+                else ""
+            )
             if carried is None
             else f" ({carried} of the game's {game_cls.obs_dim} inputs, by name; the others at zero weight)"
         )

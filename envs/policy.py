@@ -174,19 +174,34 @@ def transfer_inputs(policy: Policy, src_names, dst_names, src_offsets=None, dst_
     return out, len(pairs)
 
 
-def add_heading_inputs(policy: Policy, heading: dict) -> Policy:
+def add_heading_inputs(policy: Policy, heading: dict, move_vectors: bool = False, start_yaw: float = 0.0) -> Policy:
     """`policy` with the `heading_inputs` of `heading` appended to its inputs at zero weight (mean
-    0, var 1): it acts as before until training weighs them."""
+    0, var 1): it acts as before until training weighs them.
+
+    With `move_vectors`, each world-frame vector's first-layer weights and statistics move to its
+    heading-frame inputs (forward, left), which equal it while the body faces its seat's start
+    heading `start_yaw` (0 or pi: +x or -x, the vector then negated), and the vector itself keeps
+    zero weight: the policy acts as before while facing that way (as a walker trained from it
+    mostly did), and what it learned to do about the vector turns with its body."""
     if policy.heading is not None:
         raise ValueError(f"the policy already has heading inputs {policy.heading}")
+    sign = round(float(np.cos(start_yaw)))
+    if move_vectors and not np.isclose(abs(np.cos(start_yaw)), 1.0):
+        raise ValueError(f"move_vectors needs a start heading along x (0 or pi), got {start_yaw}")
     out = Policy(policy.obs_dim, policy.act_dim, policy.hidden, policy.obs_clip, policy.mean_bound, heading)
     sd = policy.state_dict()
     n, w = policy.obs_dim, torch.zeros_like(out.actor_mean[0].weight)
     w[:, :n] = sd["actor_mean.0.weight"]
-    sd = {**sd, "actor_mean.0.weight": w}
-    sd["obs_mean"] = torch.cat([sd["obs_mean"], torch.zeros(out.in_dim - n)])
-    sd["obs_var"] = torch.cat([sd["obs_var"], torch.ones(out.in_dim - n)])
-    out.load_state_dict(sd)
+    mean, var = (
+        torch.cat([sd["obs_mean"], torch.zeros(out.in_dim - n)]),
+        torch.cat([sd["obs_var"], torch.ones(out.in_dim - n)]),
+    )
+    if move_vectors:
+        for k, j in enumerate(out.heading["vectors"]):
+            src, dst = [j, j + 1], [n + 2 + 2 * k, n + 3 + 2 * k]  # after the heading's cosine and sine
+            w[:, dst], w[:, src] = sign * w[:, src], 0.0
+            mean[dst], var[dst] = sign * mean[src], var[src]
+    out.load_state_dict({**sd, "actor_mean.0.weight": w, "obs_mean": mean, "obs_var": var})
     return out.eval()
 
 

@@ -566,6 +566,47 @@ def test_heading_inputs_give_the_heading_and_world_vectors_in_its_axes():
     np.testing.assert_allclose(heading_inputs(torch.tensor(obs), spec).numpy(), h, atol=1e-12)
 
 
+def test_moving_world_vectors_to_heading_inputs_keeps_the_policy_while_it_faces_x_and_turns_it_with_the_body():
+    """add_heading_inputs(move_vectors=True): facing +x, the same actions for any ball offset; yawed
+    by theta with the offset turned with it, the ball's part of the first layer is what the old
+    policy's was for the unturned offset; the vector's own columns are zero."""
+    from envs.policy import add_heading_inputs, heading_inputs
+
+    env_id = "KickAndDefend-v0"
+    spec = envs.game_class(env_id).heading
+    base = random_policy(384, 17, seed=6)
+    with torch.no_grad():
+        base.obs_mean[378:380], base.obs_var[378:380] = torch.tensor([1.5, -0.2]), torch.tensor([2.0, 0.7])
+    moved = add_heading_inputs(base, spec, move_vectors=True)
+    obs = random_obs(env_id, n=64)
+    obs[:, 1:5] = yaw_quat(np.zeros(64))
+    obs[:, 378:380] = np.random.default_rng(3).normal(0, 2, (64, 2))
+    np.testing.assert_allclose(moved.act(obs), base.act(obs), atol=1e-5)  # float32 sums in another order
+    w, w0 = moved.actor_mean[0].weight.detach(), base.actor_mean[0].weight.detach()
+    assert (w[:, 378:380] == 0).all() and (w[:, 384:386] == 0).all()
+    torch.testing.assert_close(w[:, 386:388], w0[:, 378:380])
+
+    yaw = np.random.default_rng(4).uniform(-3, 3, 64)
+    turned = obs.copy()
+    turned[:, 1:5] = yaw_quat(yaw)
+    c, s = np.cos(yaw), np.sin(yaw)
+    turned[:, 378], turned[:, 379] = c * obs[:, 378] - s * obs[:, 379], s * obs[:, 378] + c * obs[:, 379]
+
+    def ball_part(policy, o, cols):  # the first layer's input from the ball's columns
+        x = policy.normalize(torch.tensor(o, dtype=torch.float32))
+        return (x[:, cols] @ policy.actor_mean[0].weight[:, cols].T).detach().numpy()
+
+    np.testing.assert_allclose(ball_part(moved, turned, [386, 387]), ball_part(base, obs, [378, 379]), atol=1e-4)
+    np.testing.assert_allclose(heading_inputs(turned, spec)[:, 2:4], obs[:, 378:380], atol=1e-5)
+    # a seat that starts facing -x (the keeper): the same actions while it faces -x
+    keeper = add_heading_inputs(base, spec, move_vectors=True, start_yaw=np.pi)
+    facing_back = obs.copy()
+    facing_back[:, 1:5] = yaw_quat(np.full(64, np.pi))
+    np.testing.assert_allclose(keeper.act(facing_back), base.act(facing_back), atol=1e-5)
+    with pytest.raises(ValueError, match="along x"):
+        add_heading_inputs(base, spec, move_vectors=True, start_yaw=1.0)
+
+
 def test_a_policy_with_heading_inputs_round_trips_plays_alike_in_numpy_and_gains_them_at_zero_weight(tmp_path):
     """`heading` travels with the checkpoint; the numpy fast path computes the same inputs; a policy
     given them by add_heading_inputs acts as before; specs outside the observation are refused."""

@@ -296,3 +296,29 @@ def test_heading_inputs_start_at_zero_weight_take_the_games_statistics_and_are_r
         err = (p.stdout + p.stderr).strip()
         assert p.returncode != 0 and err.startswith(message) and len(err.splitlines()) == 1, err[-1000:]
         assert not (tmp_path / "bad").exists()
+
+
+def test_heading_from_world_moves_each_seats_vectors_to_its_heading_inputs(tmp_path):
+    """--heading-from-world: init_policy moves the ball's weights to the heading-frame inputs, negated
+    for the keeper, who starts facing -x; only the cosine and sine take the first rollout's
+    statistics; the flag without --heading-inputs or a start policy is refused in one line."""
+    tz = load("train_zoo")
+    kd = envs.game_class("KickAndDefend-v0")
+    heading = kd.heading
+    for seat, sign in ((0, 1.0), (1, -1.0)):
+        path = str(tmp_path / f"p{seat}.pt")
+        p0 = random_policy(kd.obs_dim, 17, seed=seat)
+        save_policy(path, p0, env_id="KickAndDefend-v0", seat=f"agent{seat}", action_bound=0.4)
+        moved, carried, _, new = tz.init_policy(path, "KickAndDefend-v0", seat, 17, HIDDEN, False, heading, True)
+        assert carried is None and new == [384, 385]
+        w, w0 = moved.actor_mean[0].weight.detach(), p0.actor_mean[0].weight.detach()
+        torch.testing.assert_close(w[:, 386:388], sign * w0[:, 378:380])
+        assert (w[:, 378:380] == 0).all()
+        _, _, _, plain_new = tz.init_policy(path, "KickAndDefend-v0", seat, 17, HIDDEN, False, heading)
+        assert plain_new == [384, 385, 386, 387]
+    common = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--total-timesteps", "128"]
+    for args in (["--heading-from-world", "--init-policies", path, path], ["--heading-inputs", "--heading-from-world"]):
+        p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
+        err = (p.stdout + p.stderr).strip()
+        assert p.returncode != 0 and err.startswith("error: --heading-from-world") and len(err.splitlines()) == 1, err
+        assert not (tmp_path / "bad").exists()
