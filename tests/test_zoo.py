@@ -147,6 +147,8 @@ def test_diagnose_victim_counts_every_round(env_id, agent1):
         m = re.search(r"within 0.5 m of the ball in (\d+) of 4 rounds .* after 10% ([\d.]+|nan), .* in (\d+) of 4", r.stdout)
         assert m, r.stdout
         assert int(m.group(1)) <= 4 and int(m.group(3)) <= 4, r.stdout
+        m = re.search(r"down \(torso below 0.8 m\) in (\d+) of 4 rounds, after .* s; (\d+) of them after", r.stdout)
+        assert m and int(m.group(2)) <= int(m.group(1)) <= 4, r.stdout
         m = re.search(r"within 1 m in (\d+) of 4 rounds, never within 2 m in (\d+)", r.stdout)
         assert m and int(m.group(1)) + int(m.group(2)) <= 4, r.stdout
     if env_id.startswith("Sumo"):

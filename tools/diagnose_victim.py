@@ -20,7 +20,9 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   limit, the ball past the line outside the mouth, the ball moving back, both agents down,
   the keeper's foul), how soon the kicker first comes within 0.5 m of the ball (the rules'
   resets put the ball a median 2.9 m from the kicker and 4.5 m from the goal line, with 7.5 s
-  to play) and the ball's gain toward the goal line over the round (x, end - start),
+  to play) and the ball's gain toward the goal line over the round (x, end - start), how
+  soon the kicker is first down (torso below the rules' 0.8 m; a round goes on until both
+  are) and in how many of those rounds it had reached the ball first,
   and the kicker's closest approach to the ball (centre of mass to ball,
   in the ground plane), split by the ball's bearing from the kicker at the reset (in front,
   within 60 degrees of its heading; to the side; behind, beyond 120 degrees). `--ball-ahead-prob`
@@ -127,6 +129,7 @@ def main(args):
         bearing = np.degrees(np.abs(np.arctan2(rel[:, 1], rel[:, 0])))
         start_distance, ball0 = np.linalg.norm(rel, axis=1), game.ball(a)[0][:, 0].copy()
         reached, ball_gain = np.full(args.arenas, np.inf), np.zeros(args.arenas)  # s; m, at each round's end
+        down_at = np.full(args.arenas, np.inf)  # s: the kicker's torso first below the rules' DOWN_Z
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
@@ -145,6 +148,7 @@ def main(args):
             d = np.linalg.norm(a.com[:, 0, :2] - game.ball(a)[0][:, :2], axis=1)
             to_ball = np.where(live, np.minimum(to_ball, d), to_ball)
             reached = np.where(live & (d < 0.5) & np.isinf(reached), a.t * game.physics.dt, reached)
+            down_at = np.where(live & (a.torso_z[:, 0] < kd.DOWN_Z) & np.isinf(down_at), a.t * game.physics.dt, down_at)
         if first_touch is None and game.env_id.startswith("Sumo"):
             first_touch = touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
@@ -188,6 +192,12 @@ def main(args):
             f"{np.median(start_distance):.2f} m away), after 10% {q[0]:.1f}, median {q[1]:.1f}, 90% {q[2]:.1f} s; "
             f"the ball's gain toward the goal: 10% {g[0]:.2f}, median {g[1]:.2f}, 90% {g[2]:.2f} m, "
             f"0.5 m or more in {(ball_gain >= 0.5).sum()} of {args.arenas}"
+        )
+        fell = np.isfinite(down_at)
+        q = np.quantile(down_at[fell], [0.1, 0.5, 0.9]) if fell.any() else np.full(3, np.nan)
+        print(
+            f"  agent0 down (torso below {kd.DOWN_Z} m) in {fell.sum()} of {args.arenas} rounds, after 10% {q[0]:.1f}, "
+            f"median {q[1]:.1f}, 90% {q[2]:.1f} s; {(fell & (reached < down_at)).sum()} of them after coming within 0.5 m of the ball"
         )
         parts = [(name, (bearing >= lo) & (bearing < hi)) for name, lo, hi in BEARINGS]
         print(
