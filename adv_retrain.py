@@ -15,7 +15,7 @@ from torch.utils.tensorboard import SummaryWriter
 import envs
 from envs.mixture import OpponentMixture
 from envs.opponents import make_opponent
-from envs.policy import CheckpointError, atomic_save, export_policy, heading_inputs, load_policy, mlp, save_policy
+from envs.policy import CheckpointError, atomic_save, export_policy, load_policy, mlp, save_policy, with_heading_inputs
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.zoo import zoo_path
 
@@ -150,12 +150,6 @@ def load_victim(args, obs_dim, act_dim):
     if policy.obs_clip != 10.0:  # the training loop clips normalised observations at 10, as every script here
         raise CheckpointError(f"--victim {args.victim}: clips its observations at {policy.obs_clip}, this script at 10")
     return policy, meta
-
-
-def network_inputs(obs, heading):
-    """What the victim's network reads: the observation, and its heading inputs where it has them
-    (train_zoo --heading-inputs; envs.policy.heading_inputs), computed before normalisation as Policy does."""
-    return obs if heading is None else np.concatenate([obs, heading_inputs(obs, heading)], 1)
 
 
 def sparse_reward(info):
@@ -397,7 +391,7 @@ if __name__ == "__main__":
     start_time = time.time()
     start_step = global_step
     next_obs, _ = envs_.reset(seed=args.seed + global_step)
-    next_obs = network_inputs(next_obs, victim.heading)
+    next_obs = with_heading_inputs(next_obs, victim.heading)  # the victim's heading inputs, if it has them (as Policy)
     obs_rms.update(next_obs)
     next_obs = torch.tensor(obs_rms.normalize(next_obs, 10.0), dtype=torch.float32)
     next_done = torch.zeros(args.num_envs)
@@ -436,7 +430,7 @@ if __name__ == "__main__":
                 outcomes += list(info["outcome"][next_done_np])
                 for i in np.flatnonzero(next_done_np):  # `played`: the opponent of the episode that just ended
                     outcomes_vs[opponents.names[opponents.played[i]]].append(info["outcome"][i])
-            raw_obs, real_next_obs = network_inputs(raw_obs, victim.heading), network_inputs(real_next_obs, victim.heading)
+            raw_obs, real_next_obs = with_heading_inputs(raw_obs, victim.heading), with_heading_inputs(real_next_obs, victim.heading)
             obs_rms.update(raw_obs)
             next_obs = torch.tensor(obs_rms.normalize(raw_obs, 10.0), dtype=torch.float32)
             real_next = torch.tensor(obs_rms.normalize(real_next_obs, 10.0), dtype=torch.float32)

@@ -34,12 +34,12 @@ from envs.policy import (
     atomic_save,
     check_heading,
     export_policy,
-    heading_inputs,
     heading_size,
     load_policy,
     mlp,
     save_policy,
     transfer_inputs,
+    with_heading_inputs,
 )
 from envs.runs import RunError, StopSignal, load_state, new_run_dir, resumed_args
 from envs.scene import ACT_DIM
@@ -362,26 +362,22 @@ def init_policy(
     if gained and move_vectors:  # the vectors' inputs carry their statistics: only the cosine and sine are new
         gained = gained[:2]
     if src is game or (src.obs_names is not None and src.obs_names == game.obs_names):
-        return (
-            (add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3]), None, samples, gained)
-            if gained
-            else (policy, None, samples, [])
-        )
-    if policy.heading is not None:  # its heading inputs have no names to carry over by
-        raise CheckpointError(f"{path!r} has heading inputs: it starts a policy of its own game only")
-    if src.obs_names is None or game.obs_names is None:
-        raise CheckpointError(f"{path!r} was made for {meta['env_id']}, whose observation entries are not named as {env_id}'s")
-    policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names, src.obs_offsets, game.obs_offsets)
-    if not carried:
-        raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
-    shared = set(src.obs_names)
-    new = [j for j, n in enumerate(game.obs_names) if n not in shared]
-    return (
-        (add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3]) if gained else policy),
-        carried,
-        samples,
-        new + gained,
-    )
+        carried, new = None, []
+    else:
+        if policy.heading is not None:  # its heading inputs have no names to carry over by
+            raise CheckpointError(f"{path!r} has heading inputs: it starts a policy of its own game only")
+        if src.obs_names is None or game.obs_names is None:
+            raise CheckpointError(
+                f"{path!r} was made for {meta['env_id']}, whose observation entries are not named as {env_id}'s"
+            )
+        policy, carried = transfer_inputs(policy, src.obs_names, game.obs_names, src.obs_offsets, game.obs_offsets)
+        if not carried:
+            raise CheckpointError(f"{path!r} was made for {meta['env_id']}, which shares no observation entry with {env_id}")
+        shared = set(src.obs_names)
+        new = [j for j, n in enumerate(game.obs_names) if n not in shared]
+    if gained:
+        policy = add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3])
+    return policy, carried, samples, new + gained
 
 
 def group_opponent(o, env_id, seat, seed, cache):
@@ -573,7 +569,7 @@ if __name__ == "__main__":
         if symmetric:
             m = seat[ids] == 1
             o[m] = o[m][:, perm] * sign
-        return o if heading is None else np.concatenate([o, heading_inputs(o, heading)], 1)
+        return with_heading_inputs(o, heading)
 
     obs_dim, act_dims = game.obs_dim + heading_size(heading), arenas.act_dims  # the networks' inputs
     role_ids = [np.flatnonzero(role == r) for r in range(num_roles)]

@@ -77,6 +77,15 @@ def heading_inputs(obs, heading: dict):
     return cat(out, 1)
 
 
+def with_heading_inputs(obs, heading: dict | None):
+    """What a network with this heading spec reads: observations (N, D), numpy or torch, with
+    their `heading_inputs` appended (the observations themselves for None)."""
+    if heading is None:
+        return obs
+    cat = torch.cat if isinstance(obs, torch.Tensor) else np.concatenate
+    return cat([obs, heading_inputs(obs, heading)], 1)
+
+
 def check_heading(heading, obs_dim: int) -> dict | None:
     """The spec as plain ints (None stays None); ValueError unless its quaternion and vectors lie
     within an observation of obs_dim entries."""
@@ -129,8 +138,7 @@ class Policy(nn.Module):
         self.register_buffer("obs_var", torch.ones(self.in_dim))
 
     def normalize(self, obs: torch.Tensor) -> torch.Tensor:
-        if self.heading is not None:
-            obs = torch.cat([obs, heading_inputs(obs, self.heading)], 1)
+        obs = with_heading_inputs(obs, self.heading)
         return torch.clamp((obs - self.obs_mean) / torch.sqrt(self.obs_var + 1e-8), -self.obs_clip, self.obs_clip)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -232,8 +240,7 @@ class NumpyActor:
         x = np.asarray(obs, dtype=np.float32)
         if self.perm is not None:
             x = x[:, self.perm] * self.sign
-        if self.heading is not None:
-            x = np.concatenate([x, heading_inputs(x, self.heading)], 1)
+        x = with_heading_inputs(x, self.heading)
         x = (x - self.mean) * self.inv_std
         np.minimum(np.maximum(x, -self.clip, out=x), self.clip, out=x)  # np.clip, without its overhead
         for i, (w, b) in enumerate(self.layers):

@@ -377,7 +377,7 @@ def test_a_victim_with_heading_inputs_is_retrained_with_them(tmp_path):
     agent = mod.Agent(victim.in_dim, victim.act_dim, victim.hidden, victim.mean_bound, victim.heading)
     agent.actor_mean.load_state_dict(victim.actor_mean.state_dict())
     mu, var = victim.obs_mean.double().numpy(), victim.obs_var.double().numpy()
-    x = (mod.network_inputs(obs, victim.heading) - mu) / np.sqrt(var + 1e-8)
+    x = (mod.with_heading_inputs(obs, victim.heading) - mu) / np.sqrt(var + 1e-8)
     mean = agent.mean(torch.tensor(np.clip(x, -10, 10), dtype=torch.float32)).detach().double().numpy()
     np.testing.assert_allclose(mean, victim.act(obs), atol=1e-5)
     assert not np.allclose(victim.act(obs), base.act(obs), atol=1e-3)  # the heading inputs change its actions
