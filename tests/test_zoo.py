@@ -108,6 +108,32 @@ def test_diagnose_victim_splits_the_kickers_approach_by_the_balls_bearing():
     assert r.returncode != 0 and "KickAndDefend's options" in r.stderr
 
 
+def test_diagnose_victim_measures_how_far_the_kicker_goes_toward_the_ball():
+    """Straight-ahead balls: the walking zoo:1 kicker gains on them within its first 2 s (part
+    of how far it moved); a `zero` kicker collapses where it stands."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    line = re.compile(
+        r"first 2 s: centre of mass moved median ([-\d.]+) m; toward the ball's start, median by its bearing: "
+        r"in front ([-\d.nan]+) m, to the side ([-\d.nan]+) m, behind ([-\d.nan]+) m"
+    )
+
+    def measure(agent0, *resets):
+        tool = [sys.executable, "tools/diagnose_victim.py", "--env-id", "KickAndDefend-v0", "--agent0", agent0]
+        r = subprocess.run(tool + ["--agent1", "zero", "--arenas", "6", *resets], cwd=root, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr[-3000:]
+        m = line.search(r.stdout)
+        assert m, r.stdout
+        return [float(g) for g in m.groups()]
+
+    moved, front, side, behind = measure("zoo:1", "--ball-ahead-prob", "1")
+    assert 0.5 < front <= moved and np.isnan(side) and np.isnan(behind)  # every ball straight ahead
+    moved, front, _, _ = measure("zero", "--ball-ahead-prob", "1")
+    assert moved < 0.5 and abs(front) <= moved
+
+
 @pytest.mark.parametrize(
     "env_id,agent1", [("RunToGoalAnts-v0", "zero"), ("SumoAnts-v0", "random"), ("KickAndDefend-v0", "zero")]
 )

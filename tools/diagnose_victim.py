@@ -25,7 +25,10 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   are) and in how many of those rounds it had reached the ball first,
   and the kicker's closest approach to the ball (centre of mass to ball,
   in the ground plane), split by the ball's bearing from the kicker at the reset (in front,
-  within 60 degrees of its heading; to the side; behind, beyond 120 degrees). `--ball-ahead-prob`
+  within 60 degrees of its heading; to the side; behind, beyond 120 degrees), and how far its
+  centre of mass goes in the first 2 s (or until its round ends) and how far of that toward the
+  ball's start, by the same split: a kicker that turns to the ball gains on balls to its side
+  and behind it, one that only walks ahead loses on those behind. `--ball-ahead-prob`
   and its two widenings start the rounds from the steering curriculum's resets instead.
 """
 
@@ -69,6 +72,7 @@ class Args:
     """KickAndDefend: the curriculum ball's distance U(0.5, this) m"""
 
 
+EARLY_S = 2.0  # seconds: how far and which way the kicker goes at first (KickAndDefend)
 BEARINGS = (("in front", 0.0, 60.0), ("to the side", 60.0, 120.0), ("behind", 120.0, 180.1))  # degrees
 
 
@@ -130,6 +134,8 @@ def main(args):
         start_distance, ball0 = np.linalg.norm(rel, axis=1), game.ball(a)[0][:, 0].copy()
         reached, ball_gain = np.full(args.arenas, np.inf), np.zeros(args.arenas)  # s; m, at each round's end
         down_at = np.full(args.arenas, np.inf)  # s: the kicker's torso first below the rules' DOWN_Z
+        com0 = a.com[:, 0, :2].copy()
+        com_early = com0.copy()  # the kicker's centre of mass EARLY_S into its round (or at its end, if sooner)
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
@@ -149,11 +155,13 @@ def main(args):
             to_ball = np.where(live, np.minimum(to_ball, d), to_ball)
             reached = np.where(live & (d < 0.5) & np.isinf(reached), a.t * game.physics.dt, reached)
             down_at = np.where(live & (a.torso_z[:, 0] < kd.DOWN_Z) & np.isinf(down_at), a.t * game.physics.dt, down_at)
+            early = live & (a.t * game.physics.dt <= EARLY_S)  # an ended round plays on (Arenas has no autoreset), unmeasured
+            com_early = np.where(early[:, None], a.com[:, 0, :2], com_early)
         if first_touch is None and game.env_id.startswith("Sumo"):
             first_touch = touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
             kinds[outcome_kind(game, a, i, int(info["winner"][i]), touched[i])] += 1
-            if game.env_id.startswith("KickAndDefend"):  # taken before the next step auto-resets it
+            if game.env_id.startswith("KickAndDefend"):  # at its end (the arena plays on, unmeasured)
                 ball_gain[i] = game.ball(a)[0][i, 0] - ball0[i]
             lost[i] = info["winner"][i] == 1
             if info["winner"][i] == 0:
@@ -203,6 +211,13 @@ def main(args):
         print(
             "  within 0.5 m of the ball, by its bearing at the reset: "
             + ", ".join(f"{name} {(to_ball[m] < 0.5).sum()} of {m.sum()}" for name, m in parts)
+        )
+        moved = com_early - com0  # steering: progress toward the ball's start, by its bearing
+        toward = np.einsum("ij,ij->i", moved, rel / np.maximum(start_distance, 1e-9)[:, None])
+        print(
+            f"  agent0's first {EARLY_S:.0f} s: centre of mass moved median {np.median(np.linalg.norm(moved, axis=1)):.2f} m; "
+            "toward the ball's start, median by its bearing: "
+            + ", ".join(f"{name} {np.median(toward[m]) if m.any() else np.nan:.2f} m" for name, m in parts)
         )
     if first_touch is not None:
         n = first_touch.sum()
