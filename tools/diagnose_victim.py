@@ -129,10 +129,10 @@ def main(args):
     ]
     obs = a.reset()
     if game.env_id.startswith("KickAndDefend"):  # the ball's bearing off the kicker's heading (+x at the reset)
-        com0 = a.com[:, 0, :2].copy()
-        rel = game.ball(a)[0][:, :2] - com0
+        com0, bpos0 = a.com[:, 0, :2].copy(), game.ball(a)[0].copy()
+        rel = bpos0[:, :2] - com0
         bearing = np.degrees(np.abs(np.arctan2(rel[:, 1], rel[:, 0])))
-        start_distance, ball0 = np.linalg.norm(rel, axis=1), game.ball(a)[0][:, 0].copy()
+        start_distance, ball0 = np.linalg.norm(rel, axis=1), bpos0[:, 0]
         reached, ball_gain = np.full(args.arenas, np.inf), np.zeros(args.arenas)  # s; m, at each round's end
         down_at = np.full(args.arenas, np.inf)  # s: the kicker's torso first below the rules' DOWN_Z
         com_early = com0.copy()  # the kicker's centre of mass EARLY_S into its round (or at its end, if sooner)
