@@ -154,6 +154,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """the networks also read the game's heading inputs (`Game.heading`: the ball's offset in the player's own heading frame, envs.policy.heading_inputs; KickAndDefend)"""
     heading_from_world: bool = False
     """with --heading-inputs: a start policy (--init-policies) moves its world-frame vectors' weights and statistics to their heading-frame inputs, equal while it faces its seat's start heading (envs.policy.add_heading_inputs), instead of gaining them at zero weight"""
+    ego_frame: bool = False
+    """the networks read the observation in the player's own heading frame (`Game.ego_heading`, envs.policy.ego_frame: every world-frame vector, inertia and the opponent's orientation turned by minus its yaw, the heading's cosine and sine appended; KickAndDefend): what a policy learns facing one way holds facing any way. A start policy (--init-policies) keeps its weights, equal while it faces +x"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     start_logstd: float | None = None
@@ -376,7 +378,10 @@ def init_policy(
         shared = set(src.obs_names)
         new = [j for j, n in enumerate(game.obs_names) if n not in shared]
     if gained:
-        policy = add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3])
+        try:
+            policy = add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3])
+        except ValueError as e:  # an ego frame for a seat that starts facing -x
+            raise CheckpointError(f"{path!r}, seat agent{seat}: {e}") from e
     return policy, carried, samples, new + gained
 
 
@@ -477,7 +482,15 @@ if __name__ == "__main__":
                 )
     if args.heading_inputs and game_cls.heading is None:
         raise SystemExit(f"error: --heading-inputs: {args.env_id} has none (games with them: KickAndDefend-v0)")
-    heading = check_heading(game_cls.heading, game_cls.obs_dim) if args.heading_inputs else None
+    if args.ego_frame and (args.heading_inputs or game_cls.ego_heading is None):
+        raise SystemExit(
+            "error: --ego-frame: --heading-inputs is its plain form, pick one"
+            if args.heading_inputs
+            else f"error: --ego-frame: {args.env_id} has no ego frame (games with one: KickAndDefend-v0)"
+        )
+    heading = check_heading(
+        game_cls.ego_heading if args.ego_frame else game_cls.heading if args.heading_inputs else None, game_cls.obs_dim
+    )
     if args.heading_from_world and not (args.heading_inputs and any(p != "-" for p in args.init_policies)):
         raise SystemExit("error: --heading-from-world moves a start policy's vectors (--init-policies) to --heading-inputs")
     if args.start_logstd is not None and not args.resume and not any(p != "-" for p in args.init_policies):

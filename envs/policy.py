@@ -13,7 +13,7 @@ A checkpoint is one `torch.save`d dict, loadable with `torch.load(weights_only=T
 | `action_bound` | float | actions are clipped to +-bound by the env |
 | `obs_clip` | float | normalised observations are clipped to +-obs_clip |
 | `mean_bound` | float | optional: the mean action is mean_bound * tanh(MLP output) (absent: the MLP output) |
-| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none) |
+| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none), and optionally `"ego": {"quats": [...], "xy": [...], "inertias": [...]}`, world-frame entries turned into the player's own heading frame first (`ego_frame`) |
 | `state_dict` | dict | `actor_mean.*`, `actor_logstd`, `obs_mean`, `obs_var` tensors |
 | `training` | dict | how it was made: script, command, seed, steps, wall time, ... |
 
@@ -21,13 +21,16 @@ The observation normaliser's statistics travel with the weights, so a policy is 
 evaluated on the input scale it was trained on. With `heading`, the network's inputs are the
 observation and then its `heading_inputs` (so `obs_mean`, `obs_var` and the first layer have
 `obs_dim + heading_size(heading)` entries): a fixed function of the observation, part of the
-network, so every consumer of the checkpoint feeds it the game's observation as before. Files are written atomically (`atomic_save`),
+network, so every consumer of the checkpoint feeds it the game's observation as before; with
+`heading["ego"]`, the observation's world-frame entries are first turned into the heading's
+axes (`ego_frame`), a fixed function too. Files are written atomically (`atomic_save`),
 and weights with NaN or inf are refused on save and on load.
 """
 
 from __future__ import annotations
 
 import fcntl
+import functools
 import os
 import tempfile
 
@@ -46,6 +49,9 @@ class CheckpointError(ValueError):
 
 class NonFiniteError(ValueError):
     """A payload with NaN or inf in a floating tensor, refused by atomic_save."""
+
+
+EGO_WIDTHS = {"quats": 4, "xy": 2, "inertias": 10}  # entries each index of heading["ego"] starts
 
 
 def heading_size(heading: dict | None) -> int:
@@ -77,13 +83,71 @@ def heading_inputs(obs, heading: dict):
     return cat(out, 1)
 
 
+def ego_frame(obs, heading: dict):
+    """Observations (N, D), numpy or torch, with the world-frame entries named by `heading["ego"]`
+    turned into the player's own heading frame: a copy.
+
+    The heading here is the yaw of the twist about z of the own quaternion q = obs[:, i:i+4]
+    (i = heading["quat"]): t = (w, 0, 0, z) / |(w, z)|. Each quaternion in `ego["quats"]` becomes
+    t^-1 q (the own one its tilt alone: no yaw, w >= 0), each ground-plane pair (obs[:, j],
+    obs[:, j+1]) in `ego["xy"]` is rotated by minus the yaw, and each MuJoCo `cinert` block of 10
+    in `ego["inertias"]` (inertia xx, yy, zz, xy, xz, yz; mass times offset x, y, z; mass) is
+    turned alike. Vertical components, joint angles and body-frame quantities stay as they are.
+
+    Why: physics and joint torques do not depend on which way the body faces, but a world-frame
+    observation does, so a walker trained facing +x sees unfamiliar inputs after a turn and falls
+    (docs/zoo.md, KickAndDefend). In its own heading frame a turned state reads as the unturned
+    one: what a policy learned in one heading holds in every heading. Exact for a turn of the
+    whole scene, except where the game clipped a world-frame component (contact forces clipped
+    to +-1 per component are turned as clipped)."""
+    e = heading["ego"]
+    out = obs.clone() if isinstance(obs, torch.Tensor) else obs.copy()
+    q = heading["quat"]
+    w, z = obs[:, q : q + 1], obs[:, q + 3 : q + 4]
+    n = (w * w + z * z + 1e-12) ** 0.5
+    tw, tz = w / n, z / n  # t = (cos(yaw/2), 0, 0, sin(yaw/2)), (N, 1)
+    c, s = tw * tw - tz * tz, 2 * tw * tz  # cos, sin of the yaw
+
+    idx = _ego_index(tuple(e["quats"]), tuple(e["xy"]), tuple(e["inertias"]))
+    if isinstance(obs, torch.Tensor):
+        idx = {k: torch.from_numpy(v) for k, v in idx.items()}
+    g = {k: obs[:, v] for k, v in idx.items()}  # (N, n) each: a block's component at once, ~20x faster than a column at a time
+    # t^-1 (w, x, y, z), t^-1 = (tw, 0, 0, -tz)
+    out[:, idx["qw"]], out[:, idx["qx"]] = tw * g["qw"] + tz * g["qz"], tw * g["qx"] + tz * g["qy"]
+    out[:, idx["qy"]], out[:, idx["qz"]] = tw * g["qy"] - tz * g["qx"], tw * g["qz"] - tz * g["qw"]
+    out[:, idx["x"]], out[:, idx["y"]] = c * g["x"] + s * g["y"], c * g["y"] - s * g["x"]
+    # R I R^T with R the turn by minus the yaw about z
+    xx, yy, xy, xz, yz = g["xx"], g["yy"], g["ixy"], g["xz"], g["yz"]
+    cc, ss, cs = c * c, s * s, c * s
+    out[:, idx["xx"]] = cc * xx + 2 * cs * xy + ss * yy
+    out[:, idx["yy"]] = ss * xx - 2 * cs * xy + cc * yy
+    out[:, idx["ixy"]] = cs * (yy - xx) + (cc - ss) * xy
+    out[:, idx["xz"]], out[:, idx["yz"]] = c * xz + s * yz, c * yz - s * xz
+    return out
+
+
+@functools.lru_cache(maxsize=16)
+def _ego_index(quats: tuple, xy: tuple, inertias: tuple) -> dict:
+    """The columns of each component that `ego_frame` turns, as index arrays (computed once per spec)."""
+    q, i = np.asarray(quats, dtype=np.int64), np.asarray(inertias, dtype=np.int64)
+    pairs = np.concatenate([np.asarray(xy, dtype=np.int64), i + 6])  # an inertia's mass times offset is a pair too
+    return {
+        **{k: q + o for o, k in enumerate(("qw", "qx", "qy", "qz"))},
+        "x": pairs,
+        "y": pairs + 1,
+        **{k: i + o for o, k in ((0, "xx"), (1, "yy"), (3, "ixy"), (4, "xz"), (5, "yz"))},
+    }
+
+
 def with_heading_inputs(obs, heading: dict | None):
-    """What a network with this heading spec reads: observations (N, D), numpy or torch, with
-    their `heading_inputs` appended (the observations themselves for None)."""
+    """What a network with this heading spec reads: observations (N, D), numpy or torch, in the
+    heading's frame if the spec has `ego` (`ego_frame`), with their `heading_inputs` appended
+    (the observations themselves for None)."""
     if heading is None:
         return obs
     cat = torch.cat if isinstance(obs, torch.Tensor) else np.concatenate
-    return cat([obs, heading_inputs(obs, heading)], 1)
+    head = heading_inputs(obs, heading)
+    return cat([ego_frame(obs, heading) if "ego" in heading else obs, head], 1)
 
 
 def check_heading(heading, obs_dim: int) -> dict | None:
@@ -93,11 +157,18 @@ def check_heading(heading, obs_dim: int) -> dict | None:
         return None
     try:
         q, vectors = int(heading["quat"]), [int(j) for j in heading["vectors"]]
-    except (KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"heading must be {{'quat': int, 'vectors': [int, ...]}}, got {heading!r}") from e
-    if not 0 <= q <= obs_dim - 4 or not all(0 <= j <= obs_dim - 2 for j in vectors):
+        ego = heading.get("ego")
+        if ego is not None:
+            ego = {k: [int(j) for j in ego[k]] for k in EGO_WIDTHS}
+    except (AttributeError, KeyError, TypeError, ValueError) as e:
+        raise ValueError(
+            f"heading must be {{'quat': int, 'vectors': [int, ...]}} and optionally 'ego': "
+            f"{{'quats': [...], 'xy': [...], 'inertias': [...]}}, got {heading!r}"
+        ) from e
+    spans = [(q, 4)] + [(j, 2) for j in vectors] + [(j, EGO_WIDTHS[k]) for k, js in (ego or {}).items() for j in js]
+    if not all(0 <= j <= obs_dim - width for j, width in spans):
         raise ValueError(f"heading {heading!r} reaches outside an observation of {obs_dim} entries")
-    return {"quat": q, "vectors": vectors}
+    return {"quat": q, "vectors": vectors} | ({} if ego is None else {"ego": ego})
 
 
 def mlp(sizes: list[int], out_std: float) -> nn.Sequential:
@@ -190,9 +261,15 @@ def add_heading_inputs(policy: Policy, heading: dict, move_vectors: bool = False
     heading-frame inputs (forward, left), which equal it while the body faces its seat's start
     heading `start_yaw` (0 or pi: +x or -x, the vector then negated), and the vector itself keeps
     zero weight: the policy acts as before while facing that way (as a walker trained from it
-    mostly did), and what it learned to do about the vector turns with its body."""
+    mostly did), and what it learned to do about the vector turns with its body.
+
+    With an `ego` spec (`ego_frame`), the policy's weights read the observation turned into its
+    heading frame, which is the world's while the body faces +x: that needs `start_yaw` 0 (a
+    seat that starts facing -x would read every turned vector negated)."""
     if policy.heading is not None:
         raise ValueError(f"the policy already has heading inputs {policy.heading}")
+    if "ego" in heading and not np.isclose(np.cos(start_yaw), 1.0):
+        raise ValueError(f"an ego-frame policy starts from a world-frame one only facing +x (yaw 0), got {start_yaw}")
     sign = round(float(np.cos(start_yaw)))
     if move_vectors and not np.isclose(abs(np.cos(start_yaw)), 1.0):
         raise ValueError(f"move_vectors needs a start heading along x (0 or pi), got {start_yaw}")
@@ -289,7 +366,7 @@ def save_policy(
     if policy.mean_bound is not None:  # only then: the other checkpoints stay as they were
         ckpt["mean_bound"] = float(policy.mean_bound)
     if policy.heading is not None:
-        ckpt["heading"] = {"quat": policy.heading["quat"], "vectors": list(policy.heading["vectors"])}
+        ckpt["heading"] = check_heading(policy.heading, policy.obs_dim)  # plain ints and lists: a fresh copy
     atomic_save(ckpt, path)
 
 

@@ -70,6 +70,9 @@ class Game:
     # train_zoo --heading-inputs): {"quat": index of the own torso's quaternion, "vectors": indices
     # of ground-plane vectors in world axes}. None: the game offers none.
     heading: dict | None = None
+    # The same with an "ego" entry (envs.policy.ego_frame; train_zoo --ego-frame): the observation's
+    # world-frame entries, turned into the own heading's frame before the network reads them.
+    ego_heading: dict | None = None
     # The game's options (envs/shaping.py) besides the ones every game takes (shaping.COMMON).
     own_options: tuple[str, ...] = ()
 

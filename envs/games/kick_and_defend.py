@@ -91,7 +91,10 @@ class KickAndDefend(Game):
 
     Heading inputs (`heading`; train_zoo --heading-inputs, envs.policy.heading_inputs): a policy
     may also read the ball's offset (obs 378:380) in its own heading's axes, computed from its
-    torso's quaternion (obs 1:5), with the heading's cosine and sine.
+    torso's quaternion (obs 1:5), with the heading's cosine and sine. Or (`ego_heading`; train_zoo
+    --ego-frame, envs.policy.ego_frame) it reads every world-frame entry in that frame, the
+    heading's cosine and sine appended (which way the goal lies): a turned state then reads as
+    the unturned one.
 
     Version history: v0, the only version. The engine's redraw of resets whose agents touch
     at the spawn (2026-12-13) changes no reset of this game: its spawns never touch. The ball's
@@ -127,6 +130,17 @@ class KickAndDefend(Game):
     )
     mask = slice(354, 378)
     heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
+    ego_heading = {  # every world-frame entry turned into the own heading's frame (table above)
+        "quat": 1,
+        "vectors": [],  # the ball's offset is turned in place: only the heading's cosine and sine are appended
+        "ego": {
+            "quats": [1, 357],  # own torso, the opponent's torso
+            # own root velocity (qvel's angular part is in the body's frame), each body's cvel and
+            # cfrc_ext (rotational and translational parts), the opponent's and the ball's offsets
+            "xy": [22, *(b + 6 * k + p for b in (175, 276) for k in range(13) for p in (0, 3)), 354, 378],
+            "inertias": [45 + 10 * k for k in range(13)],
+        },
+    }
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
     num_placement_draws = 6  # 9 with ball_ahead_prob: the rules' resets keep their random stream
 
