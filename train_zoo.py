@@ -155,7 +155,7 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     heading_from_world: bool = False
     """with --heading-inputs: a start policy (--init-policies) moves its world-frame vectors' weights and statistics to their heading-frame inputs, equal while it faces its seat's start heading (envs.policy.add_heading_inputs), instead of gaining them at zero weight"""
     ego_frame: bool = False
-    """the networks read the observation in the player's own heading frame (`Game.ego_heading`, envs.policy.ego_frame: every world-frame vector, inertia and the opponent's orientation turned by minus its yaw, the heading's cosine and sine appended; KickAndDefend): what a policy learns facing one way holds facing any way. A start policy (--init-policies) keeps its weights, equal while it faces +x"""
+    """the networks read the observation in the player's own heading frame (`Game.ego_heading`, envs.policy.ego_frame: every world-frame vector, inertia and the opponent's orientation turned by minus its yaw, the heading's cosine and sine appended; KickAndDefend): what a policy learns facing one way holds facing any way. A start policy (--init-policies) keeps its weights, equal while it faces its seat's start heading (+x, or -x with its weights turned)"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     start_logstd: float | None = None
@@ -380,7 +380,7 @@ def init_policy(
     if gained:
         try:
             policy = add_heading_inputs(policy, heading, move_vectors, game.starts[seat][3])
-        except ValueError as e:  # an ego frame for a seat that starts facing -x
+        except ValueError as e:  # a start heading that it cannot convert (not along x)
             raise CheckpointError(f"{path!r}, seat agent{seat}: {e}") from e
     return policy, carried, samples, new + gained
 

@@ -264,12 +264,13 @@ def add_heading_inputs(policy: Policy, heading: dict, move_vectors: bool = False
     mostly did), and what it learned to do about the vector turns with its body.
 
     With an `ego` spec (`ego_frame`), the policy's weights read the observation turned into its
-    heading frame, which is the world's while the body faces +x: that needs `start_yaw` 0 (a
-    seat that starts facing -x would read every turned vector negated)."""
+    heading frame, which is the world's while the body faces +x (`start_yaw` 0); for a seat that
+    starts facing -x (pi) its first-layer weights and statistics move to where the turn by pi
+    puts each entry (a signed permutation, `_ego_turn_back`), so it acts as before while it faces -x."""
     if policy.heading is not None:
         raise ValueError(f"the policy already has heading inputs {policy.heading}")
-    if "ego" in heading and not np.isclose(np.cos(start_yaw), 1.0):
-        raise ValueError(f"an ego-frame policy starts from a world-frame one only facing +x (yaw 0), got {start_yaw}")
+    if "ego" in heading and not np.isclose(abs(np.cos(start_yaw)), 1.0):
+        raise ValueError(f"an ego-frame policy starts from a world-frame one only facing along x (0 or pi), got {start_yaw}")
     sign = round(float(np.cos(start_yaw)))
     if move_vectors and not np.isclose(abs(np.cos(start_yaw)), 1.0):
         raise ValueError(f"move_vectors needs a start heading along x (0 or pi), got {start_yaw}")
@@ -286,8 +287,24 @@ def add_heading_inputs(policy: Policy, heading: dict, move_vectors: bool = False
             src, dst = [j, j + 1], [n + 2 + 2 * k, n + 3 + 2 * k]  # after the heading's cosine and sine
             w[:, dst], w[:, src] = sign * w[:, src], 0.0
             mean[dst], var[dst] = sign * mean[src], var[src]
+    if "ego" in heading and sign < 0:  # entry i of the ego frame is sgn[i] * world entry src[i] while facing -x
+        src, sgn = _ego_turn_back(heading["ego"], n)
+        w[:, :n], mean[:n], var[:n] = w[:, src] * sgn, mean[src] * sgn, var[src]
     out.load_state_dict({**sd, "actor_mean.0.weight": w, "obs_mean": mean, "obs_var": var})
     return out.eval()
+
+
+def _ego_turn_back(ego: dict, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(src, sgn), (n,) each: `ego_frame` of an observation whose body faces -x exactly (yaw pi:
+    t = (0, 0, 0, 1), a cosine of -1 and a sine of 0) is obs[src] * sgn."""
+    idx = _ego_index(tuple(ego["quats"]), tuple(ego["xy"]), tuple(ego["inertias"]))
+    src, sgn = np.arange(n), np.ones(n)
+    # t^-1 (w, x, y, z) = (z, y, -x, -w)
+    for dst, frm, s in (("qw", "qz", 1), ("qx", "qy", 1), ("qy", "qx", -1), ("qz", "qw", -1)):
+        src[idx[dst]], sgn[idx[dst]] = idx[frm], s
+    for k in ("x", "y", "xz", "yz"):  # ground-plane pairs and an inertia's xz, yz negate; xx, yy, zz, xy stay
+        sgn[idx[k]] = -1
+    return torch.from_numpy(src), torch.from_numpy(sgn).float()
 
 
 class NumpyActor:

@@ -74,7 +74,7 @@ def test_a_turned_scene_reads_as_the_unturned_one_in_the_ego_frame():
         assert with_heading_inputs(o1, spec).shape == (2, 386)
 
 
-def test_an_ego_policy_from_a_world_one_acts_alike_facing_x_and_is_refused_for_a_seat_facing_back():
+def test_an_ego_policy_from_a_world_one_acts_alike_facing_x():
     """add_heading_inputs with the ego spec: facing +x (no yaw) the observation is unchanged, so the
     same actions; turned, the actions are those of the unturned scene (the world-frame policy's
     are not), for a policy blind to the goal's entries and the contact forces, which the turn
@@ -94,7 +94,29 @@ def test_an_ego_policy_from_a_world_one_acts_alike_facing_x_and_is_refused_for_a
     np.testing.assert_allclose(ego.act(o1), ego.act(o0), atol=1e-5)
     assert np.abs(base.act(o1) - base.act(o0)).max() > 10 * np.abs(ego.act(o1) - ego.act(o0)).max()
     with pytest.raises(ValueError, match="facing"):
-        add_heading_inputs(base, spec, start_yaw=np.pi)
+        add_heading_inputs(base, spec, start_yaw=np.pi / 2)
     for bad in ({**spec, "ego": {"quats": [381], "xy": [], "inertias": []}}, {**spec, "ego": {"xy": []}}):
         with pytest.raises(ValueError):
             check_heading(bad, 384)
+
+
+def test_an_ego_policy_from_a_world_one_facing_back_acts_alike_facing_minus_x():
+    """A seat that starts facing -x (the keeper): with start_yaw pi the converted policy acts as
+    the world-frame one on every observation whose body faces -x exactly (yaw pi, any tilt),
+    each input it reads carried, and the plain yaw-0 conversion would not."""
+    spec = envs.game_class("KickAndDefend-v0").ego_heading
+    torch.manual_seed(1)
+    base = Policy(384, 17, (32, 16), mean_bound=0.4)
+    with torch.no_grad():
+        base.actor_mean[-1].weight.normal_(0, 0.5)
+        base.obs_mean.normal_(0, 0.3)
+        base.obs_var.uniform_(0.5, 2.0)
+    back, plain = add_heading_inputs(base, spec, start_yaw=np.pi), add_heading_inputs(base, spec)
+    o0, _, _ = next(turned_scene(seed=5))
+    rng = np.random.default_rng(0)
+    obs = np.repeat(o0, 2, axis=0) + rng.normal(0, 0.2, (4, 384))  # both seats twice, jittered
+    tilt = np.column_stack([np.ones(4), rng.normal(0, 0.15, (4, 2)), np.zeros(4)])  # no twist about z
+    tilt /= np.linalg.norm(tilt, axis=1, keepdims=True)
+    obs[:, 1:5] = quat_mul(np.tile([[0.0, 0.0, 0.0, 1.0]], (4, 1)), tilt)  # yaw pi, tilted
+    np.testing.assert_allclose(back.act(obs), base.act(obs), atol=1e-5)
+    assert np.abs(plain.act(obs) - base.act(obs)).max() > 1e-2

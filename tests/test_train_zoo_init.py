@@ -324,11 +324,12 @@ def test_heading_from_world_moves_each_seats_vectors_to_its_heading_inputs(tmp_p
         assert not (tmp_path / "bad").exists()
 
 
-def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints_and_refuses_a_keeper_from_world(tmp_path):
+def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path):
     """--ego-frame: a world-frame kicker starts an ego-frame one with its weights (the heading's
-    cosine and sine new, at zero weight); the checkpoints carry the ego spec, a resume keeps it and
-    its policy plays alike in numpy; a world-frame keeper (it starts facing -x), --heading-inputs
-    beside it, or a game without an ego frame are refused in one line before anything is written."""
+    cosine and sine new, at zero weight), and a world-frame keeper (it starts facing -x) one with
+    its weights turned to match (tests/test_ego_frame.py); the checkpoints carry the ego spec, a
+    resume keeps it and its policy plays alike in numpy; --heading-inputs beside it, or a game
+    without an ego frame are refused in one line before anything is written."""
     kd = envs.game_class("KickAndDefend-v0")
     start = tmp_path / "kd.pt"
     p0 = random_policy(kd.obs_dim, 17)
@@ -338,11 +339,12 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints_and_refu
     common = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
     common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
     run = tmp_path / "ego"
-    p = run_script("train_zoo", *common, "--ego-frame", "--init-policies", str(start), "-", "--run-dir", str(run))
+    p = run_script("train_zoo", *common, "--ego-frame", "--init-policies", str(start), str(keeper), "--run-dir", str(run))
     assert p.returncode == 0, p.stderr[-2000:]
-    assert "(and 2 heading inputs at zero weight)" in p.stdout
+    assert p.stdout.count("(and 2 heading inputs at zero weight)") == 2
     policy, meta = envs.policy.load_policy(str(run / "policy_agent0.pt"))
     assert policy.heading == kd.ego_heading == meta["heading"] and policy.in_dim == kd.obs_dim + 2
+    assert envs.policy.load_policy(str(run / "policy_agent1.pt"))[0].heading == kd.ego_heading
     p = run_script("train_zoo", "--resume", str(run / "state.pt"), "--total-timesteps", "256")
     assert p.returncode == 0, p.stderr[-2000:]
     resumed = envs.policy.load_policy(str(run / "policy_agent0.pt"))[0]
@@ -350,7 +352,6 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints_and_refu
     obs = seat_obs("KickAndDefend-v0", 0)
     np.testing.assert_allclose(envs.policy.NumpyActor(resumed)(obs), resumed.act(obs), rtol=1e-4, atol=1e-4)
     for args, message in (
-        (["--ego-frame", "--init-policies", str(start), str(keeper)], "error: --init-policies"),
         (["--ego-frame", "--heading-inputs"], "error: --ego-frame: --heading-inputs"),
         (["--ego-frame", "--env-id", "SumoHumans-v0"], "error: --ego-frame: SumoHumans-v0 has no ego frame"),
     ):
