@@ -259,19 +259,32 @@ def test_start_statistics_keep_their_weight_and_new_inputs_take_the_games_own(tm
         assert 0.0 < mean[ball_z] < 1.0 and var[ball_z] < 0.5  # the ball's own height, not the prior's 0 and 1
 
 
+def kd_start_policies(tmp_path):
+    """(kicker, keeper, common args): random KickAndDefend start policies in world frame, and a tiny run's flags."""
+    kd = envs.game_class("KickAndDefend-v0")
+    start, keeper = tmp_path / "kd.pt", tmp_path / "keeper.pt"
+    save_policy(str(start), random_policy(kd.obs_dim, 17), env_id="KickAndDefend-v0", seat="agent0", action_bound=0.4)
+    save_policy(str(keeper), random_policy(kd.obs_dim, 17, seed=1), env_id="KickAndDefend-v0", seat="agent1", action_bound=0.4)
+    common = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
+    common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    return start, keeper, common
+
+
+def assert_refused_in_one_line(common, args, message, run_dir):
+    """train_zoo with these flags exits non-zero with a one-line error starting with `message`, writing nothing."""
+    p = run_script("train_zoo", *common, *args, "--run-dir", str(run_dir))
+    err = (p.stdout + p.stderr).strip()
+    assert p.returncode != 0 and err.startswith(message) and len(err.splitlines()) == 1, err[-1000:]
+    assert not run_dir.exists()
+
+
 def test_heading_inputs_start_at_zero_weight_take_the_games_statistics_and_are_refused_where_missing(tmp_path):
     """--heading-inputs: a KickAndDefend start policy gains the game's heading inputs at zero weight
     (envs.policy.add_heading_inputs, tested in test_policy.py), their statistics are the first rollout's, the checkpoints carry
     the spec and a resumed run keeps it; a game without them, or a start policy that has them
     where the run has not, is refused in one line before anything is written."""
     kd = envs.game_class("KickAndDefend-v0")
-    start = tmp_path / "kd.pt"
-    p0 = random_policy(kd.obs_dim, 17)
-    save_policy(str(start), p0, env_id="KickAndDefend-v0", seat="agent0", action_bound=0.4)
-    keeper = tmp_path / "keeper.pt"
-    save_policy(str(keeper), random_policy(kd.obs_dim, 17, seed=1), env_id="KickAndDefend-v0", seat="agent1", action_bound=0.4)
-    common = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
-    common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    start, keeper, common = kd_start_policies(tmp_path)
     run = tmp_path / "h"
     p = run_script("train_zoo", *common, "--heading-inputs", "--init-policies", str(start), str(keeper), "--run-dir", str(run))
     assert p.returncode == 0, p.stderr[-2000:]
@@ -292,10 +305,7 @@ def test_heading_inputs_start_at_zero_weight_take_the_games_statistics_and_are_r
         (["--env-id", "SumoHumans-v0", "--heading-inputs"], "error: --heading-inputs: SumoHumans-v0 has none"),
         (["--init-policies", str(run / "policy_agent0.pt"), "-"], "error: --init-policies"),
     ):
-        p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
-        err = (p.stdout + p.stderr).strip()
-        assert p.returncode != 0 and err.startswith(message) and len(err.splitlines()) == 1, err[-1000:]
-        assert not (tmp_path / "bad").exists()
+        assert_refused_in_one_line(common, args, message, tmp_path / "bad")
 
 
 def test_heading_from_world_moves_each_seats_vectors_to_its_heading_inputs(tmp_path):
@@ -331,13 +341,7 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path
     resume keeps it and its policy plays alike in numpy; --heading-inputs beside it, or a game
     without an ego frame are refused in one line before anything is written."""
     kd = envs.game_class("KickAndDefend-v0")
-    start = tmp_path / "kd.pt"
-    p0 = random_policy(kd.obs_dim, 17)
-    save_policy(str(start), p0, env_id="KickAndDefend-v0", seat="agent0", action_bound=0.4)
-    keeper = tmp_path / "keeper.pt"
-    save_policy(str(keeper), random_policy(kd.obs_dim, 17, seed=1), env_id="KickAndDefend-v0", seat="agent1", action_bound=0.4)
-    common = ["--env-id", "KickAndDefend-v0", "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2"]
-    common += ["--update-epochs", "1", "--total-timesteps", "128", "--hidden", *map(str, HIDDEN)]
+    start, keeper, common = kd_start_policies(tmp_path)
     run = tmp_path / "ego"
     p = run_script("train_zoo", *common, "--ego-frame", "--init-policies", str(start), str(keeper), "--run-dir", str(run))
     assert p.returncode == 0, p.stderr[-2000:]
@@ -355,7 +359,4 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path
         (["--ego-frame", "--heading-inputs"], "error: --ego-frame: --heading-inputs"),
         (["--ego-frame", "--env-id", "SumoHumans-v0"], "error: --ego-frame: SumoHumans-v0 has no ego frame"),
     ):
-        p = run_script("train_zoo", *common, *args, "--run-dir", str(tmp_path / "bad"))
-        err = (p.stdout + p.stderr).strip()
-        assert p.returncode != 0 and err.startswith(message) and len(err.splitlines()) == 1, err[-1000:]
-        assert not (tmp_path / "bad").exists()
+        assert_refused_in_one_line(common, args, message, tmp_path / "bad")
