@@ -269,11 +269,10 @@ def add_heading_inputs(policy: Policy, heading: dict, move_vectors: bool = False
     puts each entry (a signed permutation, `_ego_turn_back`), so it acts as before while it faces -x."""
     if policy.heading is not None:
         raise ValueError(f"the policy already has heading inputs {policy.heading}")
-    if "ego" in heading and not np.isclose(abs(np.cos(start_yaw)), 1.0):
-        raise ValueError(f"an ego-frame policy starts from a world-frame one only facing along x (0 or pi), got {start_yaw}")
+    what = "an ego frame" if "ego" in heading else "move_vectors" if move_vectors else None
+    if what and not np.isclose(abs(np.cos(start_yaw)), 1.0):  # both convert by a turn of 0 or pi
+        raise ValueError(f"{what} needs a start policy facing along x (0 or pi), got {start_yaw}")
     sign = round(float(np.cos(start_yaw)))
-    if move_vectors and not np.isclose(abs(np.cos(start_yaw)), 1.0):
-        raise ValueError(f"move_vectors needs a start heading along x (0 or pi), got {start_yaw}")
     out = Policy(policy.obs_dim, policy.act_dim, policy.hidden, policy.obs_clip, policy.mean_bound, heading)
     sd = policy.state_dict()
     n, w = policy.obs_dim, torch.zeros_like(out.actor_mean[0].weight)
