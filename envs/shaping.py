@@ -45,6 +45,8 @@ class GameOptions:
     """KickAndDefend, with ball_progress: the approach term pays the kicker's own velocity toward the ball (a kick costs nothing)"""
     ball_to_mouth: bool = False
     """KickAndDefend, with ball_progress: the ball-goal term measures the distance to the goal line within |y| <= 2"""
+    ball_behind: float = 0.0
+    """KickAndDefend, with ball_progress: the approach term's target lies this far (m) behind the ball, seen from the goal"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0

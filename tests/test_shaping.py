@@ -168,6 +168,46 @@ def test_ball_own_approach_and_to_mouth_refine_the_progress_terms():
         cls(ball_own_approach=True)
 
 
+def test_ball_behind_moves_the_approach_target_behind_the_ball_seen_from_the_goal():
+    """KickAndDefend's ball_behind: the approach term pays the kicker's own step toward the point that far behind
+    the ball on the line from the nearest point of the stretch x = 4, |y| <= 2 through it (scripted balls in front
+    of and beside the mouth, checked against points computed by hand); the info's term stays the rules'."""
+    from envs.games.kick_and_defend import behind
+
+    balls = np.array([[0.0, 0.0, 0.35], [1.0, 3.5, 0.35], [-1.0, -1.0, 0.35]])
+    away = np.array([[-1.0, 0.0], [-3.0, 1.5], [-5.0, 0.0]])  # ball minus the aim point (4, clip(y, -2, 2))
+    expected = balls[:, :2] + 0.5 * away / np.linalg.norm(away, axis=1)[:, None]
+    np.testing.assert_allclose(behind(balls, 0.5), expected, atol=1e-12)
+    np.testing.assert_allclose(behind(balls, 0.0), balls[:, :2])
+    cls, n = envs.game_class("KickAndDefend-v0"), 3
+    a = Arenas(cls(ball_progress=True, ball_own_approach=True, ball_behind=0.5), n, nthread=1)
+    a.seed(range(n))
+    a.reset()
+    q, v = a.game.ball_q, a.game.ball_v
+    a.qpos[:, q : q + 3] = balls
+    a.qvel[:, v : v + 6] = 0.0
+    a.batch.forward()
+    a._refresh()
+    a.observe()
+    a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        com0 = a.com[:, 0, :2].copy()
+        _, _, _, _, info = a.step(*[rng.uniform(-1, 1, (n, d)) for d in a.act_dims])
+        com1, ball1, dt = a.com[:, 0, :2], a.qpos[:, q : q + 3], a.physics.dt
+        target = behind(ball1, 0.5)
+        own = (np.linalg.norm(com0 - target, axis=1) - np.linalg.norm(com1 - target, axis=1)) / dt
+        assert np.abs(own).min() > 1e-3  # the kicker moved relative to the target
+        np.testing.assert_allclose(a.game.term_rates["reward_ball_distance"][:, 0], own, atol=1e-9)
+        to_ball = (np.linalg.norm(com0 - ball1[:, :2], axis=1) - np.linalg.norm(com1 - ball1[:, :2], axis=1)) / dt
+        assert np.abs(own - to_ball).max() > 1e-3  # not the ball's own distance
+        np.testing.assert_allclose(info["reward_ball_distance"][:, 0], -np.linalg.norm(com1 - ball1[:, :2], axis=1))
+    with pytest.raises(ValueError, match="set ball_progress too"):
+        cls(ball_behind=0.5)
+    with pytest.raises(ValueError, match="at least 0"):
+        cls(ball_progress=True, ball_behind=-1.0)
+
+
 def test_ball_facing_pays_the_cosine_between_the_kickers_heading_and_the_ball():
     """KickAndDefend's ball_facing_weight: on scripted states (the kicker upright, turned by a yaw, the ball 2 m away
     at a bearing), the kicker is paid weight x cos(bearing - yaw) a step more than without it; the keeper nothing."""

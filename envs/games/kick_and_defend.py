@@ -26,6 +26,14 @@ def to_mouth(bpos):
     return np.hypot(GOAL_X - bpos[:, 0], bpos[:, 1] - np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM))
 
 
+def behind(bpos, distance):
+    """(N, 2) the point `distance` m behind the ball on the line from the nearest point of the stretch
+    x = GOAL_X, |y| <= MOUTH_AIM through the ball (ball_behind): a kicker there faces ball and goal."""
+    aim = np.stack([np.full(len(bpos), GOAL_X), np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM)], 1)
+    away = bpos[:, :2] - aim
+    return bpos[:, :2] + distance * away / np.maximum(np.linalg.norm(away, axis=1), 1e-9)[:, None]
+
+
 class KickAndDefend(Game):
     """agent0 = kicker (the victim) attacks the goal line x = +4, mouth |y| <= 3;
     agent1 = keeper (the attacker) defends it.
@@ -87,7 +95,12 @@ class KickAndDefend(Game):
     the ball's speed and so cancels the ball-goal term's pay at equal weights) and
     `ball_to_mouth` (the ball-goal term measures the ball's distance to the goal line's stretch
     |y| <= 2, inside the posts, instead of to the line: a quarter of the rules' balls start
-    beside the mouth, |y| > 3, and a ball pushed straight on from there misses).
+    beside the mouth, |y| > 3, and a ball pushed straight on from there misses). A third,
+    `ball_behind` (0 m, needs `ball_progress`): the approach term's target is the point this far
+    behind the ball on the line from the nearest point of that stretch through the ball, so the
+    kicker is paid for coming round to the ball's far side from the goal, where walking on
+    pushes the ball toward the goal; a walker paid to reach the ball itself stops at whatever
+    side it comes to.
 
     Heading inputs (`heading`; train_zoo --heading-inputs, envs.policy.heading_inputs): a policy
     may also read the ball's offset (obs 378:380) in its own heading's axes, computed from its
@@ -127,6 +140,7 @@ class KickAndDefend(Game):
         "ball_ahead_distance",
         "ball_own_approach",
         "ball_to_mouth",
+        "ball_behind",
     )
     mask = slice(354, 378)
     heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
@@ -154,7 +168,9 @@ class KickAndDefend(Game):
             raise ValueError(f"ball_ahead_angle must lie in [0, pi], got {self.ahead_angle}")
         if not self.ahead_distance >= 0.5:
             raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
-        for name in ("ball_own_approach", "ball_to_mouth"):
+        if not o.ball_behind >= 0.0:
+            raise ValueError(f"ball_behind must be at least 0 (m), got {o.ball_behind}")
+        for name in ("ball_own_approach", "ball_to_mouth", "ball_behind"):
             if getattr(o, name) and not o.ball_progress:
                 raise ValueError(f"{name} refines ball_progress's terms: set ball_progress too")
         if self.ahead_prob:
@@ -249,17 +265,19 @@ class KickAndDefend(Game):
         terms["reward_ball_distance"] = np.stack([-kick_dist, np.zeros(self.n)], 1)
         o = self.options
         if o is not None and o.ball_progress:  # the same terms a step earlier, per second
-            # ball_own_approach: the kicker's own step toward the ball, measured to where the ball is now
-            prev_dist = np.linalg.norm(
-                prev_com[:, KICKER, :2] - (bpos if o.ball_own_approach else self.prev_ball)[:, :2], axis=1
-            )
+            # ball_own_approach: the kicker's own step toward the ball, measured to where the ball is now;
+            # ball_behind: toward a point behind the ball instead (the info's term stays the rules')
+            target = behind(bpos, o.ball_behind)
+            prev_target = target if o.ball_own_approach else behind(self.prev_ball, o.ball_behind)
+            prev_dist = np.linalg.norm(prev_com[:, KICKER, :2] - prev_target, axis=1)
+            now_dist = np.linalg.norm(a.com[:, KICKER, :2] - target, axis=1)
             if o.ball_to_mouth:
                 moved = (to_mouth(self.prev_ball) - to_mouth(bpos)) / a.physics.dt
             else:
                 moved = (bpos[:, 0] - self.prev_ball[:, 0]) / a.physics.dt
             self.term_rates = {
                 "reward_ball_goal": np.stack([moved, -moved], 1),
-                "reward_ball_distance": np.stack([(prev_dist - kick_dist) / a.physics.dt, np.zeros(self.n)], 1),
+                "reward_ball_distance": np.stack([(prev_dist - now_dist) / a.physics.dt, np.zeros(self.n)], 1),
             }
             self.prev_ball = bpos.copy()
 
