@@ -29,6 +29,8 @@ def to_mouth(bpos):
 def behind(bpos, distance):
     """(N, 2) the point `distance` m behind the ball on the line from the nearest point of the stretch
     x = GOAL_X, |y| <= MOUTH_AIM through the ball (ball_behind): a kicker there faces ball and goal."""
+    if not distance:  # the rules' target, the ball itself: nothing to compute on the step's path
+        return bpos[:, :2]
     aim = np.stack([np.full(len(bpos), GOAL_X), np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM)], 1)
     away = bpos[:, :2] - aim
     return bpos[:, :2] + distance * away / np.maximum(np.linalg.norm(away, axis=1), 1e-9)[:, None]
