@@ -165,7 +165,7 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
 
     # Self-play specific arguments
     sparse_scale: float = 0.01
-    """weight of the +-1000 outcome reward"""
+    """weight of the +-1000 outcome reward, itself weighted 1 - c (none under --dense-floor 1.0)"""
     loss_scale: float = 1.0
     """multiplier of negative outcome rewards (losses; Sumo's timeout)"""
     timeout_sparse: float | None = None
@@ -304,6 +304,12 @@ def outcome_reward(args, sparse, timeout=None):
     if args.timeout_sparse is not None and timeout is not None:
         sparse = np.where(timeout[:, None], args.timeout_sparse, sparse)
     return args.sparse_scale * np.where(sparse < 0, args.loss_scale * sparse, sparse)
+
+
+def dense_weight(args, progress):
+    """The dense reward's weight c at this fraction of training; the outcome's is 1 - c."""
+    c = max(0.0, 1.0 - progress / args.dense_anneal_frac) if args.dense_anneal_frac > 0 else 0.0
+    return max(c, args.dense_floor)
 
 
 def step_limit(args, terminated, truncated, winner, unstable, t, max_steps):
@@ -521,6 +527,8 @@ if __name__ == "__main__":
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = int(args.batch_size // args.num_minibatches)
     args.num_iterations = max(1, args.total_timesteps // args.batch_size)
+    if dense_weight(args, 1.0) >= 1.0:  # c never leaves 1: easy to miss in a phase that resumes such a run
+        print("note: the dense weight c stays at 1 (--dense-floor): the outcome reward has weight 0 in this run")
     if args.resume and args.run_dir and os.path.abspath(args.run_dir) != os.path.dirname(os.path.abspath(args.resume)):
         raise SystemExit(f"error: --resume continues in the folder of {args.resume}; --run-dir {args.run_dir} differs")
     run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
@@ -717,9 +725,7 @@ if __name__ == "__main__":
         if args.anneal_lr:
             for o in optimizers:
                 o.param_groups[0]["lr"] = frac * args.learning_rate
-        progress = (iteration - 1.0) / args.num_iterations
-        c = max(0.0, 1.0 - progress / args.dense_anneal_frac) if args.dense_anneal_frac > 0 else 0.0
-        c = max(c, args.dense_floor)
+        c = dense_weight(args, (iteration - 1.0) / args.num_iterations)
         if (iteration - 1) % args.snapshot_every == 0:
             for r in range(num_roles):
                 if r in learning or not pools[r]:  # a frozen role's pool holds its one policy (or a resumed run's past)

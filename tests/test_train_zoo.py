@@ -110,6 +110,16 @@ def test_zoo_outcome_reward_scales_losses_only():
     np.testing.assert_allclose(tz.outcome_reward(args, sparse), [[10, -30], [0, 0], [-30, -30]])
 
 
+def test_zoo_dense_weight_anneals_to_its_floor_and_the_outcome_gets_the_rest():
+    tz, args = _trainer_args(dense_anneal_frac=0.5, dense_floor=0.2)
+    c = [tz.dense_weight(args, p) for p in (0.0, 0.25, 0.4, 0.5, 1.0)]
+    np.testing.assert_allclose(c, [1.0, 0.5, 0.2, 0.2, 0.2])
+    _, held = _trainer_args(dense_anneal_frac=0.01, dense_floor=1.0)  # the outcome never counts
+    assert [tz.dense_weight(held, p) for p in (0.0, 0.5, 1.0)] == [1.0, 1.0, 1.0]
+    _, none = _trainer_args(dense_anneal_frac=0.0, dense_floor=0.0)  # the outcome alone from the start
+    assert tz.dense_weight(none, 0.0) == 0.0
+
+
 def test_train_zoo_refuses_sumo_only_flags_in_other_games(tmp_path):
     p = run_script(
         "train_zoo",
@@ -185,10 +195,13 @@ def test_train_zoo_unhealthy_terminate_ends_rounds_as_falls(tmp_path):
         "--total-timesteps",
         "1024",
         "--unhealthy-terminate",
+        "--dense-floor",
+        "1.0",
         "--run-dir",
         str(tmp_path / "u"),
     )
     assert p.returncode == 0, p.stderr[-3000:]
+    assert "the outcome reward has weight 0 in this run" in p.stdout  # --dense-floor 1.0 says so
     m = re.search(r"^iter 1/1 .* episodes (\d+) \(mean length \d+\) win (\d+) tie (\d+) loss (\d+) fell (\d+)", p.stdout, re.M)
     assert m, p.stdout
     episodes, *kinds = map(int, m.groups())
