@@ -47,6 +47,8 @@ class GameOptions:
     """KickAndDefend, with ball_progress: the ball-goal term measures the distance to the goal line within |y| <= 2"""
     ball_behind: float = 0.0
     """KickAndDefend, with ball_progress: the approach term's target lies this far (m) behind the ball, seen from the goal"""
+    ball_dribble_weight: float = 0.0
+    """KickAndDefend, with ball_progress: pays this weight times the kicker's velocity toward the goal while it is just behind the ball"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0
@@ -158,6 +160,8 @@ def dense_reward(
     if o.ball_progress:  # a level term pays every step the ball is far; its change pays the kick (and the approach)
         for name, w in (("reward_ball_distance", o.ball_distance_weight), ("reward_ball_goal", o.ball_goal_weight)):
             dense = dense + w * (np.where(info["unstable"][:, None], 0.0, rates[name]) - info[name])
+    if o.ball_dribble_weight:  # walking on through the ball toward the goal, where standing at it pays nothing
+        dense = dense + o.ball_dribble_weight * np.where(info["unstable"][:, None], 0.0, rates["ball_dribble"])
     if o.ball_facing_weight:  # a steering stage: turning toward the ball pays before any step toward it does
         dense = dense + o.ball_facing_weight * facing
     if o.push_weight:  # the other agent's distance from the centre

@@ -208,6 +208,45 @@ def test_ball_behind_moves_the_approach_target_behind_the_ball_seen_from_the_goa
         cls(ball_progress=True, ball_behind=-1.0)
 
 
+def test_ball_dribble_pays_walking_on_toward_the_goal_from_just_behind_the_ball():
+    """KickAndDefend's ball_dribble_weight: the kicker's velocity along the ball's line to the mouth's nearest
+    point, only within 1 m of the ball and on its far side from the goal (cases by hand); in the arenas the
+    kicker is paid weight x that rate a step more than without it, the keeper nothing."""
+    from envs.games.kick_and_defend import dribble
+
+    balls = np.array([[0.0, 0.0, 0.35]] * 3 + [[1.0, 3.5, 0.35]])
+    prev = np.array([[-0.6, 0.0], [0.4, 0.0], [-1.5, 0.0], [0.5, 3.5]])
+    now = np.array([[-0.5, 0.1], [0.5, 0.0], [-1.4, 0.0], [0.6, 3.5]])
+    # behind and near: 0.1 m in 0.5 s along +x; on the goal's side: 0; 1.4 m away: 0; beside the mouth,
+    # the aim (4, 2): 0.2 m/s along (3, -1.5) / |(3, -1.5)|
+    np.testing.assert_allclose(dribble(balls, prev, now, 0.5), [0.2, 0.0, 0.0, 0.2 * 3 / np.hypot(3, 1.5)], atol=1e-12)
+    cls, n, w = envs.game_class("KickAndDefend-v0"), 3, 4.0
+    opts = dict(ball_progress=True, ball_own_approach=True)
+    plain, shaped = Arenas(cls(**opts), n, nthread=1), Arenas(cls(**opts, ball_dribble_weight=w), n, nthread=1)
+    rewards = []
+    for a in (plain, shaped):
+        a.seed(range(n))
+        a.reset()
+        q, v = a.game.ball_q, a.game.ball_v
+        a.qpos[:, q : q + 2] = a.com[:, 0, :2] + np.array([[0.4, 0.0], [-0.4, 0.0], [0.0, 0.3]])  # ahead, behind, beside
+        a.qvel[:, v : v + 6] = 0.0
+        a.batch.forward()
+        a._refresh()
+        a.observe()
+        a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+        com0 = a.com[:, 0, :2].copy()
+        rng = np.random.default_rng(0)
+        _, reward, _, _, info = a.step(*[rng.uniform(-1, 1, (n, d)) for d in a.act_dims])
+        rewards.append(reward)
+    rate = dribble(shaped.qpos[:, q : q + 3], com0, shaped.com[:, 0, :2], shaped.physics.dt)
+    assert rate[1] == 0.0 and np.abs(rate[[0, 2]]).min() > 1e-3  # the kicker on the goal's side is paid nothing
+    np.testing.assert_allclose(shaped.game.term_rates["ball_dribble"][:, 0], rate, atol=1e-9)
+    np.testing.assert_allclose(rewards[1][:, 0] - rewards[0][:, 0], w * rate, atol=1e-6)
+    np.testing.assert_allclose(rewards[1][:, 1], rewards[0][:, 1])
+    with pytest.raises(ValueError, match="set ball_progress too"):
+        cls(ball_dribble_weight=1.0)
+
+
 def test_ball_facing_pays_the_cosine_between_the_kickers_heading_and_the_ball():
     """KickAndDefend's ball_facing_weight: on scripted states (the kicker upright, turned by a yaw, the ball 2 m away
     at a bearing), the kicker is paid weight x cos(bearing - yaw) a step more than without it; the keeper nothing."""

@@ -15,6 +15,7 @@ BALL_RADIUS, BALL_Z = 0.15, 0.35
 DOWN_Z = 0.8  # a humanoid whose torso is below this is down
 BACK_SPEED = 1.0  # a ball moving back (vx < 0) faster than this (m/s) is saved
 MOUTH_AIM = 2.0  # ball_to_mouth measures the ball's distance to the goal line's stretch |y| <= this (inside the posts)
+DRIBBLE_RADIUS = 1.0  # ball_dribble_weight pays while the kicker's centre of mass is within this of the ball
 # Damping of each of the ball's six dofs. A rolling ball turns as it goes and its inertia is small
 # (0.0009), so the rotational damping is what slows it: at 0.001 a ball sent at 2 m/s slides, then
 # rolls about 3.6 m in 5 s (at 0.01, until 2026-12-21, it stopped after 0.5 m).
@@ -26,14 +27,31 @@ def to_mouth(bpos):
     return np.hypot(GOAL_X - bpos[:, 0], bpos[:, 1] - np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM))
 
 
+def aim(bpos):
+    """(N, 2) the point of the goal line's stretch x = GOAL_X, |y| <= MOUTH_AIM nearest the ball."""
+    return np.stack([np.full(len(bpos), GOAL_X), np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM)], 1)
+
+
 def behind(bpos, distance):
-    """(N, 2) the point `distance` m behind the ball on the line from the nearest point of the stretch
-    x = GOAL_X, |y| <= MOUTH_AIM through the ball (ball_behind): a kicker there faces ball and goal."""
+    """(N, 2) the point `distance` m behind the ball on the line from `aim(bpos)` through the ball
+    (ball_behind): a kicker there faces ball and goal."""
     if not distance:  # the rules' target, the ball itself: nothing to compute on the step's path
         return bpos[:, :2]
-    aim = np.stack([np.full(len(bpos), GOAL_X), np.clip(bpos[:, 1], -MOUTH_AIM, MOUTH_AIM)], 1)
-    away = bpos[:, :2] - aim
+    away = bpos[:, :2] - aim(bpos)
     return bpos[:, :2] + distance * away / np.maximum(np.linalg.norm(away, axis=1), 1e-9)[:, None]
+
+
+def dribble(bpos, prev_com, com, dt):
+    """(N,) the kicker's velocity (m/s; centre of mass, ground plane) toward `aim(bpos)` along the ball's
+    line to it, while it is within DRIBBLE_RADIUS of the ball and farther than the ball from that point
+    (ball_dribble_weight); else 0. Walking on from there pushes the ball toward the goal."""
+    target = aim(bpos)
+    u = target - bpos[:, :2]
+    gap = np.linalg.norm(u, axis=1)
+    u = u / np.maximum(gap, 1e-9)[:, None]
+    near = np.linalg.norm(com - bpos[:, :2], axis=1) <= DRIBBLE_RADIUS
+    beyond = np.linalg.norm(com - target, axis=1) > gap
+    return np.where(near & beyond, ((com - prev_com) * u).sum(1) / dt, 0.0)
 
 
 class KickAndDefend(Game):
@@ -102,7 +120,11 @@ class KickAndDefend(Game):
     behind the ball on the line from the nearest point of that stretch through the ball, so the
     kicker is paid for coming round to the ball's far side from the goal, where walking on
     pushes the ball toward the goal; a walker paid to reach the ball itself stops at whatever
-    side it comes to.
+    side it comes to. `ball_dribble_weight` (0, needs `ball_progress`): pays per step this weight
+    times the kicker's velocity (m/s) along the line from the ball to that nearest point, while its
+    centre of mass is within `DRIBBLE_RADIUS` (1 m) of the ball and farther than the ball from that
+    point: a kicker that stands at the ball is paid nothing, one that walks on through it toward
+    the goal is paid, which dribbles the ball.
 
     Heading inputs (`heading`; train_zoo --heading-inputs, envs.policy.heading_inputs): a policy
     may also read the ball's offset (obs 378:380) in its own heading's axes, computed from its
@@ -143,6 +165,7 @@ class KickAndDefend(Game):
         "ball_own_approach",
         "ball_to_mouth",
         "ball_behind",
+        "ball_dribble_weight",
     )
     mask = slice(354, 378)
     heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
@@ -172,7 +195,7 @@ class KickAndDefend(Game):
             raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
         if not o.ball_behind >= 0.0:
             raise ValueError(f"ball_behind must be at least 0 (m), got {o.ball_behind}")
-        for name in ("ball_own_approach", "ball_to_mouth", "ball_behind"):
+        for name in ("ball_own_approach", "ball_to_mouth", "ball_behind", "ball_dribble_weight"):
             if getattr(o, name) and not o.ball_progress:
                 raise ValueError(f"{name} refines ball_progress's terms: set ball_progress too")
         if self.ahead_prob:
@@ -281,6 +304,9 @@ class KickAndDefend(Game):
                 "reward_ball_goal": np.stack([moved, -moved], 1),
                 "reward_ball_distance": np.stack([(prev_dist - now_dist) / a.physics.dt, np.zeros(self.n)], 1),
             }
+            if o.ball_dribble_weight:
+                push = dribble(bpos, prev_com[:, KICKER, :2], a.com[:, KICKER, :2], a.physics.dt)
+                self.term_rates["ball_dribble"] = np.stack([push, np.zeros(self.n)], 1)
             self.prev_ball = bpos.copy()
 
         if o is not None and o.ball_facing_weight:  # the kicker's heading: its torso's x axis
