@@ -81,6 +81,8 @@ RESUMABLE = (
     "fixed_opponents",
     "fixed_opponent_prob",
     "frozen_role",
+    # a walker that heads for the ball may head for the target rule's point instead (same inputs' width)
+    "target_inputs",
 )
 
 
@@ -156,6 +158,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """with --heading-inputs: a start policy (--init-policies) moves its world-frame vectors' weights and statistics to their heading-frame inputs, equal while it faces its seat's start heading (envs.policy.add_heading_inputs), instead of gaining them at zero weight"""
     ego_frame: bool = False
     """the networks read the observation in the player's own heading frame (`Game.ego_heading`, envs.policy.ego_frame: every world-frame vector, inertia and the opponent's orientation turned by minus its yaw, the heading's cosine and sine appended; KickAndDefend): what a policy learns facing one way holds facing any way. A start policy (--init-policies) keeps its weights, equal while it faces its seat's start heading (+x, or -x with its weights turned)"""
+    target_inputs: bool = False
+    """with --ego-frame: in place of the ball's offset the networks read the offset of the point KickAndDefend's target rule picks from the observation (`Game.target`, kick_and_defend.target_point: round behind the ball, then on through it toward the goal), before the turn; a resumed ego-frame run may switch it on (the inputs keep their width)"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     start_logstd: float | None = None
@@ -343,7 +347,8 @@ def init_policy(
     the checkpoint does not say). CheckpointError when it is none of these, its sizes differ,
     the seat starts facing another way there, or it shares no entry. With `heading` (--heading-inputs),
     a policy without heading inputs gains them at zero weight (new inputs too), or with `move_vectors`
-    takes them over from its world-frame vectors (then only the heading's cosine and sine are new)."""
+    takes them over from its world-frame vectors (then only the heading's cosine and sine are new);
+    a policy of the same heading spec without a target rule takes on `heading`'s (--target-inputs)."""
     game = envs.game_class(env_id)
     policy, meta = load_policy(path, act_dim=act_dim)
     src = envs.game_class(meta["env_id"]) if meta["env_id"] in envs.ENV_IDS else None
@@ -364,6 +369,8 @@ def init_policy(
         raise CheckpointError(f"{path!r}: seat agent{seat} of {meta['env_id']} starts facing another way than in {env_id}")
     samples = (meta.get("training") or {}).get("global_step")
     samples = int(samples) if isinstance(samples, (int, float)) and samples > 0 else None
+    if heading and "target" in heading and policy.heading == {k: v for k, v in heading.items() if k != "target"}:
+        policy.heading = heading  # --target-inputs: a walker of the same frame heads for the rule's point instead
     if policy.heading != heading and (policy.heading is not None or heading is None):
         raise CheckpointError(f"{path!r} has heading inputs {policy.heading}, but this run's are {heading} (--heading-inputs)")
     gained = list(range(game.obs_dim, game.obs_dim + heading_size(heading))) if policy.heading is None else []
@@ -494,9 +501,19 @@ if __name__ == "__main__":
             if args.heading_inputs
             else f"error: --ego-frame: {args.env_id} has no ego frame (games with one: KickAndDefend-v0)"
         )
+    if args.target_inputs and not (args.ego_frame and game_cls.target is not None):
+        raise SystemExit(
+            f"error: --target-inputs: {args.env_id} has no target rule (games with one: KickAndDefend-v0)"
+            if game_cls.target is None
+            else "error: --target-inputs refines --ego-frame: set it too"
+        )
     heading = check_heading(
         game_cls.ego_heading if args.ego_frame else game_cls.heading if args.heading_inputs else None, game_cls.obs_dim
     )
+    # each role's networks' spec: the target rule is the kicker's (role and seat 0), the keeper reads the ball
+    headings = [heading] * num_roles
+    if args.target_inputs:
+        headings[0] = check_heading(heading | {"target": game_cls.target}, game_cls.obs_dim)
     if args.heading_from_world and not (args.heading_inputs and any(p != "-" for p in args.init_policies)):
         raise SystemExit("error: --heading-from-world moves a start policy's vectors (--init-policies) to --heading-inputs")
     if args.start_logstd is not None and not args.resume and not any(p != "-" for p in args.init_policies):
@@ -519,7 +536,7 @@ if __name__ == "__main__":
                         ACT_DIM[game_cls.morphologies[seat_r]],
                         args.hidden,
                         args.tanh_mean,
-                        heading,
+                        headings[r],
                         args.heading_from_world,
                     )
             except (CheckpointError, OSError) as e:
@@ -590,14 +607,14 @@ if __name__ == "__main__":
         if symmetric:
             m = seat[ids] == 1
             o[m] = o[m][:, perm] * sign
-        return with_heading_inputs(o, heading)
+        return with_heading_inputs(o, headings[r])
 
     obs_dim, act_dims = game.obs_dim + heading_size(heading), arenas.act_dims  # the networks' inputs
     role_ids = [np.flatnonzero(role == r) for r in range(num_roles)]
     # --tanh-mean: each role's mean squashed into its seat's action bound
     mean_bounds = [arenas.action_bounds[0 if symmetric else r] if args.tanh_mean else None for r in range(num_roles)]
     agents = [
-        Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r], args.init_logstd, heading)
+        Agent(obs_dim, act_dims[r if not symmetric else 0], args.hidden, mean_bounds[r], args.init_logstd, headings[r])
         for r in range(num_roles)
     ]
     optimizers = [optim.Adam(a.parameters(), lr=args.learning_rate, eps=1e-5) for a in agents]
@@ -659,7 +676,9 @@ if __name__ == "__main__":
         if not pools[r] or rng.random() < args.fixed_opponent_prob:
             return args.fixed_opponents[rng.integers(len(args.fixed_opponents))]
         recent = pools[r][int(len(pools[r]) * (1 - args.recent_frac)) :]
-        policy = Policy(game.obs_dim, act_dims[0 if symmetric else r], args.hidden, mean_bound=mean_bounds[r], heading=heading)
+        policy = Policy(
+            game.obs_dim, act_dims[0 if symmetric else r], args.hidden, mean_bound=mean_bounds[r], heading=headings[r]
+        )
         policy.load_state_dict(recent[rng.integers(len(recent))])
         return policy
 

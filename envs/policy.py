@@ -13,7 +13,7 @@ A checkpoint is one `torch.save`d dict, loadable with `torch.load(weights_only=T
 | `action_bound` | float | actions are clipped to +-bound by the env |
 | `obs_clip` | float | normalised observations are clipped to +-obs_clip |
 | `mean_bound` | float | optional: the mean action is mean_bound * tanh(MLP output) (absent: the MLP output) |
-| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none), and optionally `"ego": {"quats": [...], "xy": [...], "inertias": [...]}`, world-frame entries turned into the player's own heading frame first (`ego_frame`) |
+| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none), and optionally `"ego": {"quats": [...], "xy": [...], "inertias": [...]}`, world-frame entries turned into the player's own heading frame first (`ego_frame`), and optionally `"target": {"behind": m, "lead": m, "lateral": m, "detour": m}`, KickAndDefend's ball offset replaced by that of its target rule before that (`kick_and_defend.with_target`) |
 | `state_dict` | dict | `actor_mean.*`, `actor_logstd`, `obs_mean`, `obs_var` tensors |
 | `training` | dict | how it was made: script, command, seed, steps, wall time, ... |
 
@@ -23,7 +23,9 @@ observation and then its `heading_inputs` (so `obs_mean`, `obs_var` and the firs
 `obs_dim + heading_size(heading)` entries): a fixed function of the observation, part of the
 network, so every consumer of the checkpoint feeds it the game's observation as before; with
 `heading["ego"]`, the observation's world-frame entries are first turned into the heading's
-axes (`ego_frame`), a fixed function too. Files are written atomically (`atomic_save`),
+axes (`ego_frame`), a fixed function too, and with `heading["target"]` the ball's offset
+that the network reads is first the offset of the point a rule picks from it (KickAndDefend's
+`target_point`: where to walk to push the ball toward the goal), also a fixed function. Files are written atomically (`atomic_save`),
 and weights with NaN or inf are refused on save and on load.
 """
 
@@ -52,6 +54,8 @@ class NonFiniteError(ValueError):
 
 
 EGO_WIDTHS = {"quats": 4, "xy": 2, "inertias": 10}  # entries each index of heading["ego"] starts
+TARGET_KEYS = ("behind", "lead", "lateral", "detour")  # heading["target"]: kick_and_defend.target_point's parameters
+TARGET_OBS_DIM = 384  # the one game with a target rule, KickAndDefend
 
 
 def heading_size(heading: dict | None) -> int:
@@ -140,11 +144,16 @@ def _ego_index(quats: tuple, xy: tuple, inertias: tuple) -> dict:
 
 
 def with_heading_inputs(obs, heading: dict | None):
-    """What a network with this heading spec reads: observations (N, D), numpy or torch, in the
-    heading's frame if the spec has `ego` (`ego_frame`), with their `heading_inputs` appended
-    (the observations themselves for None)."""
+    """What a network with this heading spec reads: observations (N, D), numpy or torch, with the
+    ball's offset replaced by that of KickAndDefend's target rule if the spec has `target`
+    (`kick_and_defend.with_target`, its parameters), in the heading's frame if it has `ego`
+    (`ego_frame`), with their `heading_inputs` appended (the observations themselves for None)."""
     if heading is None:
         return obs
+    if "target" in heading:  # KickAndDefend's target rule in place of the ball's offset, before any turn
+        from envs.games.kick_and_defend import with_target
+
+        obs = with_target(obs, heading["target"])
     cat = torch.cat if isinstance(obs, torch.Tensor) else np.concatenate
     head = heading_inputs(obs, heading)
     return cat([ego_frame(obs, heading) if "ego" in heading else obs, head], 1)
@@ -160,15 +169,25 @@ def check_heading(heading, obs_dim: int) -> dict | None:
         ego = heading.get("ego")
         if ego is not None:
             ego = {k: [int(j) for j in ego[k]] for k in EGO_WIDTHS}
+        target = heading.get("target")
+        if target is not None:
+            target = {k: float(target[k]) for k in TARGET_KEYS}
     except (AttributeError, KeyError, TypeError, ValueError) as e:
         raise ValueError(
             f"heading must be {{'quat': int, 'vectors': [int, ...]}} and optionally 'ego': "
-            f"{{'quats': [...], 'xy': [...], 'inertias': [...]}}, got {heading!r}"
+            f"{{'quats': [...], 'xy': [...], 'inertias': [...]}} and 'target': {{{', '.join(map(repr, TARGET_KEYS))}: "
+            f"float}}, got {heading!r}"
         ) from e
+    if target is not None and obs_dim != TARGET_OBS_DIM:
+        raise ValueError(f"heading {heading!r}: a target rule is KickAndDefend's ({TARGET_OBS_DIM} entries), not of {obs_dim}")
     spans = [(q, 4)] + [(j, 2) for j in vectors] + [(j, EGO_WIDTHS[k]) for k, js in (ego or {}).items() for j in js]
     if not all(0 <= j <= obs_dim - width for j, width in spans):
         raise ValueError(f"heading {heading!r} reaches outside an observation of {obs_dim} entries")
-    return {"quat": q, "vectors": vectors} | ({} if ego is None else {"ego": ego})
+    return (
+        {"quat": q, "vectors": vectors}
+        | ({} if ego is None else {"ego": ego})
+        | ({} if target is None else {"target": target})
+    )
 
 
 def mlp(sizes: list[int], out_std: float) -> nn.Sequential:

@@ -49,6 +49,8 @@ class GameOptions:
     """KickAndDefend, with ball_progress: the approach term's target lies this far (m) behind the ball, seen from the goal"""
     ball_dribble_weight: float = 0.0
     """KickAndDefend, with ball_progress: pays this weight times the kicker's velocity toward the goal while it is just behind the ball"""
+    ball_target: bool = False
+    """KickAndDefend, with ball_progress: the approach term pays the kicker's own velocity toward the target rule's point (kick_and_defend.target_point): round behind the ball, then on through it"""
     center_weight: float = 1.0
     """multiplier of Sumo's `reward_center` (minus the distance from the ring's centre)"""
     push_weight: float = 0.0

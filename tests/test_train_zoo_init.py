@@ -338,8 +338,10 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path
     """--ego-frame: a world-frame kicker starts an ego-frame one with its weights (the heading's
     cosine and sine new, at zero weight), and a world-frame keeper (it starts facing -x) one with
     its weights turned to match (tests/test_ego_frame.py); the checkpoints carry the ego spec, a
-    resume keeps it and its policy plays alike in numpy; --heading-inputs beside it, or a game
-    without an ego frame are refused in one line before anything is written."""
+    resume keeps it and its policy plays alike in numpy, a resume with --target-inputs gives the
+    kicker's (not the keeper's) the target rule; --heading-inputs beside it, a game without an ego
+    frame, --target-inputs without it or in a game without the rule are refused in one line before
+    anything is written."""
     kd = envs.game_class("KickAndDefend-v0")
     start, keeper, common = kd_start_policies(tmp_path)
     run = tmp_path / "ego"
@@ -355,8 +357,17 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path
     assert resumed.heading == kd.ego_heading
     obs = seat_obs("KickAndDefend-v0", 0)
     np.testing.assert_allclose(envs.policy.NumpyActor(resumed)(obs), resumed.act(obs), rtol=1e-4, atol=1e-4)
+    # --target-inputs switched on in a resume: the kicker's spec gains the rule, the keeper's stays
+    p = run_script("train_zoo", "--resume", str(run / "state.pt"), "--total-timesteps", "384", "--target-inputs")
+    assert p.returncode == 0, p.stderr[-2000:]
+    kicker, meta = envs.policy.load_policy(str(run / "policy_agent0.pt"))
+    assert kicker.heading == kd.ego_heading | {"target": kd.target} == meta["heading"]
+    assert envs.policy.load_policy(str(run / "policy_agent1.pt"))[0].heading == kd.ego_heading
+    np.testing.assert_allclose(envs.policy.NumpyActor(kicker)(obs), kicker.act(obs), rtol=1e-4, atol=1e-4)
     for args, message in (
         (["--ego-frame", "--heading-inputs"], "error: --ego-frame: --heading-inputs"),
         (["--ego-frame", "--env-id", "SumoHumans-v0"], "error: --ego-frame: SumoHumans-v0 has no ego frame"),
+        (["--target-inputs"], "error: --target-inputs refines --ego-frame"),
+        (["--target-inputs", "--env-id", "SumoHumans-v0"], "error: --target-inputs: SumoHumans-v0 has no target rule"),
     ):
         assert_refused_in_one_line(common, args, message, tmp_path / "bad")

@@ -73,6 +73,9 @@ class Game:
     # The same with an "ego" entry (envs.policy.ego_frame; train_zoo --ego-frame): the observation's
     # world-frame entries, turned into the own heading's frame before the network reads them.
     ego_heading: dict | None = None
+    # The parameters of a target rule whose point seat 0's policy may read in place of a world-frame
+    # offset (envs.policy.with_heading_inputs, the spec's "target"; train_zoo --target-inputs). None: none.
+    target: dict | None = None
     # The game's options (envs/shaping.py) besides the ones every game takes (shaping.COMMON).
     own_options: tuple[str, ...] = ()
 

@@ -54,6 +54,55 @@ def dribble(bpos, prev_com, com, dt):
     return np.where(near & beyond, ((com - prev_com) * u).sum(1) / dt, 0.0)
 
 
+# The target rule (`target_point`; train_zoo --target-inputs, game option ball_target): metres behind
+# the ball where the kicker lines up, ahead of the ball where it walks once lined up, the lateral
+# offset within which it counts as lined up, and how wide it goes round a ball it is level with or past.
+TARGET = {"behind": 0.3, "lead": 3.0, "lateral": 0.2, "detour": 0.8}
+# m behind the ball along its line to the mouth: lined up beyond the first, level with it within the second
+LINED_UP, LEVEL = 0.15, 0.3
+
+
+def target_point(bpos, own, behind, lead, lateral, detour):
+    """(N, 2) where a kicker at `own` (N, 2) should walk to push the ball at `bpos` (N, >= 2) into the
+    goal: with u the unit vector from the ball to `aim(bpos)`, the point `lead` m ahead of the ball
+    along u once the kicker is lined up behind it (more than LINED_UP m behind, within `lateral` m of
+    the line); else the point `behind` m behind the ball, moved `detour` m to the kicker's side of the
+    line while the kicker is level with the ball or past it (less than LEVEL m behind), so that it
+    goes round the ball instead of pushing it back.
+
+    Why: a walker that heads for the ball itself stops at whatever side it comes to and, stepping at
+    it, squeezes the ball out backwards (a loss: the ball moving back); one that heads for this point
+    walks round to the ball's far side and then on through it (docs/zoo.md, "A target rule")."""
+    b = bpos[:, :2]
+    u = aim(bpos) - b
+    u = u / np.maximum(np.linalg.norm(u, axis=1), 1e-9)[:, None]
+    normal = np.stack([-u[:, 1], u[:, 0]], 1)
+    rel = own - b
+    along, lat = (rel * u).sum(1), (rel * normal).sum(1)
+    lined = (along < -LINED_UP) & (np.abs(lat) < lateral)
+    side = np.where(lat >= 0, 1.0, -1.0)[:, None] * (along > -LEVEL)[:, None]
+    return np.where(lined[:, None], b + lead * u, b - behind * u + detour * side * normal)
+
+
+def with_target(obs, spec):
+    """Observations (N, 384), numpy or torch, with the ball's offset (obs 378:380) replaced by the
+    offset of `target_point` (its parameters: `spec`), worked out from the observation alone (the
+    ball's position from obs 381:383, the kicker's own from the ball's offset): a copy."""
+    as_torch = not isinstance(obs, np.ndarray)
+    x = obs.detach().cpu().numpy().astype(np.float64) if as_torch else np.asarray(obs, dtype=np.float64)
+    offset = x[:, 378:380]
+    bpos = np.stack([GOAL_X - x[:, 381], MOUTH_Y - x[:, 382]], 1)
+    own = bpos - offset
+    point = target_point(bpos, own, spec["behind"], spec["lead"], spec["lateral"], spec["detour"])
+    if as_torch:
+        out = obs.clone()
+        out[:, 378:380] = obs.new_tensor(point - own)
+        return out
+    out = obs.copy()
+    out[:, 378:380] = point - own
+    return out
+
+
 class KickAndDefend(Game):
     """agent0 = kicker (the victim) attacks the goal line x = +4, mouth |y| <= 3;
     agent1 = keeper (the attacker) defends it.
@@ -124,7 +173,13 @@ class KickAndDefend(Game):
     times the kicker's velocity (m/s) along the line from the ball to that nearest point, while its
     centre of mass is within `DRIBBLE_RADIUS` (1 m) of the ball and farther than the ball from that
     point: a kicker that stands at the ball is paid nothing, one that walks on through it toward
-    the goal is paid, which dribbles the ball.
+    the goal is paid, which dribbles the ball. `ball_target` (False, needs `ball_progress`, excludes
+    `ball_behind`): the approach term pays the kicker's own velocity toward `target_point`'s point
+    (parameters `TARGET`): round to the ball's far side from the mouth, then on through it.
+
+    Target rule (`target`; train_zoo --target-inputs, `with_target`): with the ego frame, the
+    kicker's networks may read that point's offset in place of the ball's (obs 378:380): a fixed
+    function of the observation that tells a walker trained to head for the ball where to head.
 
     Heading inputs (`heading`; train_zoo --heading-inputs, envs.policy.heading_inputs): a policy
     may also read the ball's offset (obs 378:380) in its own heading's axes, computed from its
@@ -166,8 +221,10 @@ class KickAndDefend(Game):
         "ball_to_mouth",
         "ball_behind",
         "ball_dribble_weight",
+        "ball_target",
     )
     mask = slice(354, 378)
+    target = TARGET  # train_zoo --target-inputs: the ego frame's networks read the target rule's point (with_target)
     heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
     ego_heading = {  # every world-frame entry turned into the own heading's frame (table above)
         "quat": 1,
@@ -195,7 +252,9 @@ class KickAndDefend(Game):
             raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
         if not o.ball_behind >= 0.0:
             raise ValueError(f"ball_behind must be at least 0 (m), got {o.ball_behind}")
-        for name in ("ball_own_approach", "ball_to_mouth", "ball_behind", "ball_dribble_weight"):
+        if o.ball_target and o.ball_behind:
+            raise ValueError("ball_target and ball_behind both move the approach term's target: pick one")
+        for name in ("ball_own_approach", "ball_to_mouth", "ball_behind", "ball_dribble_weight", "ball_target"):
             if getattr(o, name) and not o.ball_progress:
                 raise ValueError(f"{name} refines ball_progress's terms: set ball_progress too")
         if self.ahead_prob:
@@ -292,8 +351,12 @@ class KickAndDefend(Game):
         if o is not None and o.ball_progress:  # the same terms a step earlier, per second
             # ball_own_approach: the kicker's own step toward the ball, measured to where the ball is now;
             # ball_behind: toward a point behind the ball instead (the info's term stays the rules')
-            target = behind(bpos, o.ball_behind)
-            prev_target = target if o.ball_own_approach else behind(self.prev_ball, o.ball_behind)
+            # ball_target: toward the target rule's point from where the kicker stands now (its own step)
+            if o.ball_target:
+                target = prev_target = target_point(bpos, a.agent_qpos(KICKER)[:, :2], **TARGET)
+            else:
+                target = behind(bpos, o.ball_behind)
+                prev_target = target if o.ball_own_approach else behind(self.prev_ball, o.ball_behind)
             prev_dist = np.linalg.norm(prev_com[:, KICKER, :2] - prev_target, axis=1)
             now_dist = np.linalg.norm(a.com[:, KICKER, :2] - target, axis=1)
             if o.ball_to_mouth:
