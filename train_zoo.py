@@ -10,8 +10,10 @@ reward = c * dense + (1 - c) * sparse_scale * sparse, c: 1 -> 0.
 """
 
 import copy
+import filecmp
 import os
 import random
+import shutil
 import time
 from dataclasses import dataclass
 
@@ -105,7 +107,7 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     overwrite: bool = False
     """let a new run replace the run in `--run-dir` (deleting its files)"""
     resume: str | None = None
-    """path to a `state.pt`: continue that run with its saved settings and the flags given on top (only RESUMABLE ones may change)"""
+    """path to a `state.pt`: continue that run with its saved settings and the flags given on top (only RESUMABLE ones may change); with a --run-dir other than its folder, a new phase there from a copy of it (the source untouched)"""
     save_every: int = 10
     """write `state.pt` and `policy*.pt` every this many iterations"""
     stop_iteration: int = 0
@@ -547,7 +549,14 @@ if __name__ == "__main__":
     if dense_weight(args, 1.0) >= 1.0:  # c never leaves 1: easy to miss in a phase that resumes such a run
         print("note: the dense weight c stays at 1 (--dense-floor): the outcome reward has weight 0 in this run")
     if args.resume and args.run_dir and os.path.abspath(args.run_dir) != os.path.dirname(os.path.abspath(args.resume)):
-        raise SystemExit(f"error: --resume continues in the folder of {args.resume}; --run-dir {args.run_dir} differs")
+        # a new phase from another run's state: it goes on from a copy in its own folder, the source untouched
+        dest = os.path.join(args.run_dir, "state.pt")
+        if os.path.exists(dest) and not filecmp.cmp(dest, args.resume, shallow=False):
+            raise SystemExit(f"error: --run-dir {args.run_dir} holds another state.pt: continue it with --resume {dest}")
+        os.makedirs(args.run_dir, exist_ok=True)
+        shutil.copyfile(args.resume, dest + ".tmp")
+        os.replace(dest + ".tmp", dest)
+        args.resume = dest
     run_name = f"{args.env_id}__{args.exp_name}__{args.seed}__{int(time.time())}"
     if args.resume:
         run_dir = os.path.dirname(os.path.abspath(args.resume))

@@ -371,3 +371,26 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path
         (["--target-inputs", "--env-id", "SumoHumans-v0"], "error: --target-inputs: SumoHumans-v0 has no target rule"),
     ):
         assert_refused_in_one_line(common, args, message, tmp_path / "bad")
+
+
+def test_resume_into_another_folder_goes_on_from_a_copy_and_leaves_the_source(tmp_path):
+    """--resume SRC --run-dir NEW: a new phase in NEW from a copy of SRC's state (SRC's bytes unchanged,
+    NEW's state goes on from SRC's step); NEW holding a different state.pt is refused in one line."""
+    _, _, common = kd_start_policies(tmp_path)
+    src, new = tmp_path / "src", tmp_path / "new"
+    p = run_script("train_zoo", *common, "--run-dir", str(src))
+    assert p.returncode == 0, p.stderr[-2000:]
+    before = (src / "state.pt").read_bytes()
+    p = run_script("train_zoo", "--resume", str(src / "state.pt"), "--run-dir", str(new), "--total-timesteps", "256")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (src / "state.pt").read_bytes() == before
+    s0 = torch.load(src / "state.pt", weights_only=False)
+    s1 = torch.load(new / "state.pt", weights_only=False)
+    assert s1["global_step"] == 2 * s0["global_step"] and (new / "policy_agent0.pt").exists()
+    went_on = (new / "state.pt").read_bytes()
+    p = run_script("train_zoo", "--resume", str(src / "state.pt"), "--run-dir", str(new), "--total-timesteps", "384")
+    err = (p.stdout + p.stderr).strip()
+    assert (
+        p.returncode != 0 and err.startswith(f"error: --run-dir {new} holds another state.pt") and len(err.splitlines()) == 1
+    )
+    assert (new / "state.pt").read_bytes() == went_on and (src / "state.pt").read_bytes() == before
