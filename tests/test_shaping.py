@@ -16,6 +16,19 @@ from envs import shaping  # noqa: E402
 from envs.core import Arenas  # noqa: E402
 
 
+def place_ball(a, pos):
+    """Put each KickAndDefend arena's ball at rest at `pos` ((N, 2): xy, or (N, 3)), as if it had lain there a step
+    earlier (the progress terms' previous ball); returns the ball's qpos index."""
+    q, v = a.game.ball_q, a.game.ball_v
+    a.qpos[:, q : q + pos.shape[1]] = pos
+    a.qvel[:, v : v + 6] = 0.0
+    a.batch.forward()
+    a._refresh()
+    a.observe()
+    a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+    return q
+
+
 def _options(**kw):
     """Options whose game terms count nothing (their re-weightings to 0), the terms under test on top."""
     return shaping.GameOptions(**{"ctrl_weight": 0.0, "survive_weight": 0.0, "center_weight": 0.0, **kw})
@@ -183,13 +196,7 @@ def test_ball_behind_moves_the_approach_target_behind_the_ball_seen_from_the_goa
     a = Arenas(cls(ball_progress=True, ball_own_approach=True, ball_behind=0.5), n, nthread=1)
     a.seed(range(n))
     a.reset()
-    q, v = a.game.ball_q, a.game.ball_v
-    a.qpos[:, q : q + 3] = balls
-    a.qvel[:, v : v + 6] = 0.0
-    a.batch.forward()
-    a._refresh()
-    a.observe()
-    a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+    q = place_ball(a, balls)
     rng = np.random.default_rng(0)
     for _ in range(3):
         com0 = a.com[:, 0, :2].copy()
@@ -227,13 +234,7 @@ def test_ball_dribble_pays_walking_on_toward_the_goal_from_just_behind_the_ball(
     for a in (plain, shaped):
         a.seed(range(n))
         a.reset()
-        q, v = a.game.ball_q, a.game.ball_v
-        a.qpos[:, q : q + 2] = a.com[:, 0, :2] + np.array([[0.4, 0.0], [-0.4, 0.0], [0.0, 0.3]])  # ahead, behind, beside
-        a.qvel[:, v : v + 6] = 0.0
-        a.batch.forward()
-        a._refresh()
-        a.observe()
-        a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+        q = place_ball(a, a.com[:, 0, :2] + np.array([[0.4, 0.0], [-0.4, 0.0], [0.0, 0.3]]))  # ahead, behind, beside
         com0 = a.com[:, 0, :2].copy()
         rng = np.random.default_rng(0)
         _, reward, _, _, info = a.step(*[rng.uniform(-1, 1, (n, d)) for d in a.act_dims])

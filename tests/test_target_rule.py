@@ -10,6 +10,7 @@ import envs
 from envs.core import Arenas
 from envs.games import kick_and_defend as kd
 from envs.policy import NumpyActor, Policy, check_heading, load_policy, save_policy, with_heading_inputs
+from tests.test_shaping import place_ball
 
 SPEC = {"behind": 0.3, "lead": 3.0, "lateral": 0.2, "detour": 0.8}
 
@@ -86,13 +87,7 @@ def test_ball_target_pays_the_kickers_own_step_toward_the_rules_point():
     a = Arenas(cls(ball_progress=True, ball_target=True), n, nthread=1)
     a.seed(range(n))
     a.reset()
-    q, v = a.game.ball_q, a.game.ball_v
-    a.qpos[:, q : q + 2] = a.com[:, 0, :2] + np.array([[0.6, 0.0], [-0.5, 0.2], [0.2, 0.6], [1.5, -1.0]])
-    a.qvel[:, v : v + 6] = 0.0
-    a.batch.forward()
-    a._refresh()
-    a.observe()
-    a.game.prev_ball = a.qpos[:, q : q + 3].copy()
+    q = place_ball(a, a.com[:, 0, :2] + np.array([[0.6, 0.0], [-0.5, 0.2], [0.2, 0.6], [1.5, -1.0]]))
     rng = np.random.default_rng(0)
     for _ in range(3):
         com0 = a.com[:, 0, :2].copy()
