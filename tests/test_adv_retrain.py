@@ -365,7 +365,8 @@ def test_a_victim_with_heading_inputs_is_retrained_with_them(tmp_path):
     from envs.policy import add_heading_inputs
 
     env_id = "KickAndDefend-v0"
-    base, _ = load_policy(os.path.join(ROOT, "envs", "zoo", env_id, "agent0_1.pt"))
+    # a world-frame kicker (zoo:1 until 2026-12-24; zoo:1 now reads the ego frame and the target rule)
+    base, _ = load_policy(os.path.join(ROOT, "results", "zoo-humanoid", "kd_s1", "policy_agent0.pt"))
     victim = add_heading_inputs(base, KickAndDefend.heading)
     with torch.no_grad():  # heading inputs that matter: non-zero weights on them
         victim.actor_mean[0].weight[:, base.obs_dim :] = torch.randn(base.hidden[0], victim.in_dim - base.obs_dim)

@@ -22,7 +22,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from envs.runs import RunError, resumed_args  # noqa: E402
+from envs.runs import RunError, load_state, resumed_args  # noqa: E402
 from tests.test_attacks import load, run_script, scalar_tags  # noqa: E402
 from tests.test_runs import wait_for_iterations  # noqa: E402
 
@@ -124,9 +124,10 @@ def test_the_shipped_victims_phases_resume_as_they_were_trained(commands):
     phase's command was taken on its own. --stop-iteration is the exception: an earlier phase's
     is kept, and is never reached again, as a phase's stop is where its state was saved. A
     manifest may hold several runs (a victim started from another run's policy): each fresh
-    start has its own folder, and a phase resumes the run of its state's folder."""
+    start has its own folder, and a phase resumes the run of its state's folder, or a state
+    shipped in the repository (its saved settings), then in the folder of its --run-dir."""
     tz = load("train_zoo")
-    where = ("resume", "run_dir", "overwrite", "stop_iteration")
+    where = ("resume", "run_dir", "overwrite", "stop_iteration", "batch_size", "minibatch_size", "num_iterations")
     runs = {}  # run folder -> its settings so far
     for command in commands:
         argv = shlex.split(command)[2:]  # python train_zoo.py ...
@@ -135,7 +136,11 @@ def test_the_shipped_victims_phases_resume_as_they_were_trained(commands):
             assert alone.run_dir and alone.run_dir not in runs, command
             runs[alone.run_dir] = vars(alone)
             continue
-        saved = runs[os.path.dirname(alone.resume)]
+        src = os.path.dirname(alone.resume)
+        if src in runs:
+            saved = runs[src]
+        else:  # a new phase from a shipped state: the settings it was saved with
+            saved = load_state(os.path.join(ROOT, alone.resume), "train_zoo.py")["args"]
         try:
             args = resumed_args(tz.Args, saved, tz.RESUMABLE, lambda default: tyro.cli(tz.Args, default=default, args=argv))
         except RunError as e:
@@ -147,7 +152,7 @@ def test_the_shipped_victims_phases_resume_as_they_were_trained(commands):
             assert args.stop_iteration > saved["stop_iteration"], command
         else:
             assert args.stop_iteration == saved["stop_iteration"], command
-        runs[os.path.dirname(alone.resume)] = vars(args)
+        runs[alone.run_dir or src] = vars(args)
 
 
 @pytest.mark.parametrize("case", ["missing", "policy", "text", "other_script", "old_state", "past_stop"])
