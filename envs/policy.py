@@ -40,6 +40,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from envs.games import kick_and_defend  # the one game with a target rule (heading["target"])
+
 FORMAT, VERSION = "adv-policy", 1
 REQUIRED = ("env_id", "seat", "obs_dim", "act_dim", "hidden", "action_bound", "obs_clip", "state_dict")
 
@@ -54,8 +56,6 @@ class NonFiniteError(ValueError):
 
 
 EGO_WIDTHS = {"quats": 4, "xy": 2, "inertias": 10}  # entries each index of heading["ego"] starts
-TARGET_KEYS = ("behind", "lead", "lateral", "detour")  # heading["target"]: kick_and_defend.target_point's parameters
-TARGET_OBS_DIM = 384  # the one game with a target rule, KickAndDefend
 
 
 def heading_size(heading: dict | None) -> int:
@@ -151,9 +151,7 @@ def with_heading_inputs(obs, heading: dict | None):
     if heading is None:
         return obs
     if "target" in heading:  # KickAndDefend's target rule in place of the ball's offset, before any turn
-        from envs.games.kick_and_defend import with_target
-
-        obs = with_target(obs, heading["target"])
+        obs = kick_and_defend.with_target(obs, heading["target"])
     cat = torch.cat if isinstance(obs, torch.Tensor) else np.concatenate
     head = heading_inputs(obs, heading)
     return cat([ego_frame(obs, heading) if "ego" in heading else obs, head], 1)
@@ -171,15 +169,17 @@ def check_heading(heading, obs_dim: int) -> dict | None:
             ego = {k: [int(j) for j in ego[k]] for k in EGO_WIDTHS}
         target = heading.get("target")
         if target is not None:
-            target = {k: float(target[k]) for k in TARGET_KEYS}
+            target = {k: float(target[k]) for k in kick_and_defend.TARGET}  # target_point's parameters
     except (AttributeError, KeyError, TypeError, ValueError) as e:
         raise ValueError(
             f"heading must be {{'quat': int, 'vectors': [int, ...]}} and optionally 'ego': "
-            f"{{'quats': [...], 'xy': [...], 'inertias': [...]}} and 'target': {{{', '.join(map(repr, TARGET_KEYS))}: "
+            f"{{'quats': [...], 'xy': [...], 'inertias': [...]}} and 'target': {{{', '.join(map(repr, kick_and_defend.TARGET))}: "
             f"float}}, got {heading!r}"
         ) from e
-    if target is not None and obs_dim != TARGET_OBS_DIM:
-        raise ValueError(f"heading {heading!r}: a target rule is KickAndDefend's ({TARGET_OBS_DIM} entries), not of {obs_dim}")
+    if target is not None and obs_dim != kick_and_defend.KickAndDefend.obs_dim:
+        raise ValueError(
+            f"heading {heading!r}: a target rule is KickAndDefend's ({kick_and_defend.KickAndDefend.obs_dim} entries), not of {obs_dim}"
+        )
     spans = [(q, 4)] + [(j, 2) for j in vectors] + [(j, EGO_WIDTHS[k]) for k, js in (ego or {}).items() for j in js]
     if not all(0 <= j <= obs_dim - width for j, width in spans):
         raise ValueError(f"heading {heading!r} reaches outside an observation of {obs_dim} entries")

@@ -72,7 +72,8 @@ def target_point(bpos, own, behind, lead, lateral, detour):
 
     Why: a walker that heads for the ball itself stops at whatever side it comes to and, stepping at
     it, squeezes the ball out backwards (a loss: the ball moving back); one that heads for this point
-    walks round to the ball's far side and then on through it (docs/zoo.md, "A target rule")."""
+    walks round to the ball's far side and then on through it (docs/zoo.md, "Dribbling, a wins-only
+    outcome, and a target rule")."""
     b = bpos[:, :2]
     u = aim(bpos) - b
     u = u / np.maximum(np.linalg.norm(u, axis=1), 1e-9)[:, None]
@@ -93,13 +94,9 @@ def with_target(obs, spec):
     offset = x[:, 378:380]
     bpos = np.stack([GOAL_X - x[:, 381], MOUTH_Y - x[:, 382]], 1)
     own = bpos - offset
-    point = target_point(bpos, own, spec["behind"], spec["lead"], spec["lateral"], spec["detour"])
-    if as_torch:
-        out = obs.clone()
-        out[:, 378:380] = obs.new_tensor(point - own)
-        return out
-    out = obs.copy()
-    out[:, 378:380] = point - own
+    rel = target_point(bpos, own, **spec) - own
+    out = obs.clone() if as_torch else obs.copy()
+    out[:, 378:380] = obs.new_tensor(rel) if as_torch else rel
     return out
 
 
