@@ -73,7 +73,7 @@ def heading_inputs(obs, heading: dict):
     Why: observations are in world axes, so a policy that heads for a point must work out its
     bearing from its own orientation, a product of trigonometric terms that a tanh network
     learns slowly (a walker started facing +x hardly learned to turn toward a ball in 10M steps,
-    docs/zoo.md). In its own axes the bearing is one input: turn until it is ahead."""
+    docs/zoo-history.md, KickAndDefend). In its own axes the bearing is one input: turn until it is ahead."""
     cat = torch.cat if isinstance(obs, torch.Tensor) else np.concatenate
     q = heading["quat"]
     w, x, y, z = obs[:, q : q + 1], obs[:, q + 1 : q + 2], obs[:, q + 2 : q + 3], obs[:, q + 3 : q + 4]
@@ -100,7 +100,7 @@ def ego_frame(obs, heading: dict):
 
     Why: physics and joint torques do not depend on which way the body faces, but a world-frame
     observation does, so a walker trained facing +x sees unfamiliar inputs after a turn and falls
-    (docs/zoo.md, KickAndDefend). In its own heading frame a turned state reads as the unturned
+    (docs/zoo-history.md, KickAndDefend). In its own heading frame a turned state reads as the unturned
     one: what a policy learned in one heading holds in every heading. Exact for a turn of the
     whole scene, except where the game clipped a world-frame component (contact forces clipped
     to +-1 per component are turned as clipped)."""

@@ -72,7 +72,7 @@ def target_point(bpos, own, behind, lead, lateral, detour):
 
     Why: a walker that heads for the ball itself stops at whatever side it comes to and, stepping at
     it, squeezes the ball out backwards (a loss: the ball moving back); one that heads for this point
-    walks round to the ball's far side and then on through it (docs/zoo.md, "Dribbling, a wins-only
+    walks round to the ball's far side and then on through it (docs/zoo-history.md, "Dribbling, a wins-only
     outcome, and a target rule")."""
     b = bpos[:, :2]
     u = aim(bpos) - b
