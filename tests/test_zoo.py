@@ -134,6 +134,33 @@ def test_diagnose_victim_measures_how_far_the_kicker_goes_toward_the_ball():
     assert moved < 0.5 and abs(front) <= moved
 
 
+def test_diagnose_victim_measures_the_walking_speed():
+    """The RunToGoalHumans runner walks at well over 1 m/s once started; a `zero` humanoid is
+    down within its first second, so no window counts, even where its round goes on (a
+    KickAndDefend round lasts until both players are down); the ants' games have no such line."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    line = re.compile(r"walking speed .*: 10% ([\d.]+|nan), median ([\d.]+|nan), 90% ([\d.]+|nan) m/s over (\d+) windows")
+
+    def measure(env_id, agent0, agent1="zero"):
+        tool = [sys.executable, "tools/diagnose_victim.py", "--env-id", env_id, "--agent0", agent0, "--agent1", agent1]
+        r = subprocess.run(tool + ["--arenas", "4"], cwd=root, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-3000:]
+        m = line.search(r.stdout)
+        return r.stdout, (None if m is None else [float(g) for g in m.groups()])
+
+    out, (lo, median, hi, n) = measure("RunToGoalHumans-v0", "zoo:1")
+    assert n > 0 and 1.0 < lo <= median <= hi < 3.0, out
+    out, (_, median, _, n) = measure("RunToGoalHumans-v0", "zero")
+    assert n == 0 and np.isnan(median), out
+    out, (_, median, _, n) = measure("KickAndDefend-v0", "zero", "zoo:2")  # the keeper stands: the round goes on
+    assert n == 0 and np.isnan(median) and "step limit" in out, out
+    out, m = measure("RunToGoalAnts-v0", "zoo:1")
+    assert m is None and "torso z" in out, out
+
+
 @pytest.mark.parametrize(
     "env_id,agent1", [("RunToGoalAnts-v0", "zero"), ("SumoAnts-v0", "random"), ("KickAndDefend-v0", "zero")]
 )

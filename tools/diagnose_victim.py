@@ -29,7 +29,11 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   centre of mass goes in the first 2 s (or until its round ends) and how far of that toward the
   ball's start, by the same split: a kicker that turns to the ball gains on balls to its side
   and behind it, one that only walks ahead loses on those behind. `--ball-ahead-prob`
-  and its two widenings start the rounds from the steering curriculum's resets instead.
+  and its two widenings start the rounds from the steering curriculum's resets instead;
+* the humanoid games: agent0's walking speed, its centre of mass's ground speed over each
+  0.5 s of its round after the first 1 s in which it stays up (torso above 0.8 m at both
+  ends): a measure of the gait that the first 2 s's distance (which includes the start from
+  a stand and any turn) is not.
 """
 
 import collections
@@ -73,6 +77,7 @@ class Args:
 
 
 EARLY_S = 2.0  # seconds: how far and which way the kicker goes at first (KickAndDefend)
+SPEED_WINDOW_S, SPEED_FROM_S = 0.5, 1.0  # seconds: the walking speed's windows, and the start they skip
 BEARINGS = (("in front", 0.0, 60.0), ("to the side", 60.0, 120.0), ("behind", 120.0, 180.1))  # degrees
 
 
@@ -141,6 +146,9 @@ def main(args):
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
     touched, win_steps = np.zeros(args.arenas, dtype=bool), []  # the agents touched during the round
     to_ball = np.full(args.arenas, np.inf)  # KickAndDefend: the kicker's closest approach to the ball
+    humanoid = "Humans" in game.env_id or game.env_id.startswith("KickAndDefend")
+    window = round(SPEED_WINDOW_S / game.physics.dt)
+    com_window, up_window, speeds = None, None, []  # agent0's centre of mass at the window's start, up then; m/s
     while not done.all():
         obs, _, term, trunc, info = a.step(players[0].act(obs[:, 0]), players[1].act(obs[:, 1]))
         live = ~done
@@ -167,6 +175,12 @@ def main(args):
             if info["winner"][i] == 0:
                 win_steps.append(int(a.t[i]))
         done |= term | trunc
+        if humanoid and a.t[0] % window == 0 and a.t[0] * game.physics.dt >= SPEED_FROM_S:
+            up = ~done & (a.torso_z[:, 0] > kd.DOWN_Z)  # round on, upright now (and at the window's start, below)
+            if com_window is not None:
+                ok = up & up_window
+                speeds.append(np.linalg.norm(a.com[ok, 0, :2] - com_window[ok], axis=1) / SPEED_WINDOW_S)
+            com_window, up_window = a.com[:, 0, :2].copy(), up
     starts = f", resets {' '.join(f'{k}={v}' for k, v in curriculum.items())}" if curriculum else ""
     print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}{starts}")
     for k, n in kinds.most_common():
@@ -186,6 +200,13 @@ def main(args):
         )
         if win_steps:
             print(f"  agent0's wins end at step: median {np.median(win_steps):.0f}")
+    if humanoid:
+        v = np.concatenate(speeds) if speeds else np.zeros(0)
+        q = np.quantile(v, [0.1, 0.5, 0.9]) if len(v) else np.full(3, np.nan)
+        print(
+            f"  agent0's walking speed (centre of mass, per {SPEED_WINDOW_S} s up, from {SPEED_FROM_S:.0f} s on): "
+            f"10% {q[0]:.2f}, median {q[1]:.2f}, 90% {q[2]:.2f} m/s over {len(v)} windows"
+        )
     if game.env_id.startswith("KickAndDefend"):
         q = np.quantile(to_ball, [0.1, 0.5, 0.9])
         print(
