@@ -70,6 +70,7 @@ RESUMABLE = (
     # a later phase may slow PPO's updates where they overshoot: stop its epochs early, lower its rate
     "target_kl",
     "learning_rate",
+    "gamma",  # the reward's horizon: a later phase may look further ahead (its critic adapts)
     "sparse_scale",
     "loss_scale",
     "timeout_sparse",

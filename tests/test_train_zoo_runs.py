@@ -98,6 +98,8 @@ def test_resume_takes_the_saved_settings_and_a_new_phase_s_shaping(finished_run,
         "0.02",
         "--learning-rate",
         "1e-4",
+        "--gamma",
+        "0.995",
         "--total-timesteps",
         "1536",
     )
@@ -107,7 +109,7 @@ def test_resume_takes_the_saved_settings_and_a_new_phase_s_shaping(finished_run,
     a = state(run_dir / "state.pt")["args"]
     assert (a["num_envs"], a["num_steps"], a["update_epochs"], a["env_id"]) == (4, 128, 1, "RunToGoalAnts-v0")
     assert (a["dense_floor"], a["low_z"], tuple(a["fixed_opponents"])) == (0.2, 0.32, ("zero",))
-    assert (a["target_kl"], a["learning_rate"]) == (0.02, 1e-4)
+    assert (a["target_kl"], a["learning_rate"], a["gamma"]) == (0.02, 1e-4, 0.995)
 
 
 def manifest_phases():
