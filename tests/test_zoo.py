@@ -134,6 +134,22 @@ def test_diagnose_victim_measures_how_far_the_kicker_goes_toward_the_ball():
     assert moved < 0.5 and abs(front) <= moved
 
 
+def test_diagnose_victim_max_steps_ends_every_round_there():
+    """A what-if round length: at 30 steps (0.45 s) no kicker scores and every round ends at
+    the step limit, said in the header; a zero --max-steps keeps the game's 500."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    tool = [sys.executable, "tools/diagnose_victim.py", "--env-id", "KickAndDefend-v0", "--agent0", "zoo:1"]
+    r = subprocess.run(tool + ["--arenas", "4", "--max-steps", "30"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    lines = r.stdout.splitlines()
+    assert lines[0].endswith("rounds of 30 steps (the rules: 500)"), r.stdout
+    counts = {line.split(None, 1)[1]: int(line.split()[0]) for line in lines[1:] if line.strip()[:1].isdigit()}
+    assert sum(v for k, v in counts.items() if k.startswith("loss: step limit")) == 4, r.stdout
+
+
 def test_diagnose_victim_measures_the_walking_speed():
     """The RunToGoalHumans runner walks at well over 1 m/s once started; a `zero` humanoid is
     down within its first second, so no window counts, even where its round goes on (a

@@ -30,6 +30,8 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   ball's start, by the same split: a kicker that turns to the ball gains on balls to its side
   and behind it, one that only walks ahead loses on those behind. `--ball-ahead-prob`
   and its two widenings start the rounds from the steering curriculum's resets instead;
+  `--max-steps` lengthens (or shortens) every round, a what-if: how many of a slow kicker's
+  rounds more time would turn into wins;
 * the humanoid games: agent0's walking speed, its centre of mass's ground speed over each
   0.5 s of its round after the first 1 s in which it stays up (torso above 0.8 m at both
   ends): a measure of the gait that the first 2 s's distance (which includes the start from
@@ -74,6 +76,8 @@ class Args:
     """KickAndDefend: the curriculum ball's bearing U(-angle, angle) off the kicker's heading"""
     ball_ahead_distance: float = 1.5
     """KickAndDefend: the curriculum ball's distance U(0.5, this) m"""
+    max_steps: int = 0
+    """a what-if, not the rules: rounds end at this step instead of the game's 500 (0: the game's)"""
 
 
 EARLY_S = 2.0  # seconds: how far and which way the kicker goes at first (KickAndDefend)
@@ -126,6 +130,8 @@ def main(args):
     if curriculum and not args.env_id.startswith("KickAndDefend"):
         raise SystemExit(f"error: {', '.join(curriculum)}: KickAndDefend's options, not {args.env_id}'s")
     game = envs.game_class(args.env_id)(**curriculum)
+    if args.max_steps:  # how much a slow player's rounds would gain from more time
+        game.max_steps = args.max_steps
     a = Arenas(game, args.arenas)
     a.seed([args.seed + i for i in range(args.arenas)])
     players = [
@@ -182,6 +188,7 @@ def main(args):
                 speeds.append(np.linalg.norm(a.com[ok, 0, :2] - com_window[ok], axis=1) / SPEED_WINDOW_S)
             com_window, up_window = a.com[:, 0, :2].copy(), up
     starts = f", resets {' '.join(f'{k}={v}' for k, v in curriculum.items())}" if curriculum else ""
+    starts += f", rounds of {game.max_steps} steps (the rules: {type(game).max_steps})" if args.max_steps else ""
     print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}{starts}")
     for k, n in kinds.most_common():
         print(f"  {n:4d}  {k}")
