@@ -136,7 +136,7 @@ def test_diagnose_victim_measures_how_far_the_kicker_goes_toward_the_ball():
 
 def test_diagnose_victim_max_steps_ends_every_round_there():
     """A what-if round length: at 30 steps (0.45 s) no kicker scores and every round ends at
-    the step limit, said in the header; a zero --max-steps keeps the game's 500."""
+    the step limit, said in the header."""
     import subprocess
     import sys
 

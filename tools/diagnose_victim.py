@@ -152,7 +152,7 @@ def main(args):
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
     touched, win_steps = np.zeros(args.arenas, dtype=bool), []  # the agents touched during the round
     to_ball = np.full(args.arenas, np.inf)  # KickAndDefend: the kicker's closest approach to the ball
-    humanoid = "Humans" in game.env_id or game.env_id.startswith("KickAndDefend")
+    humanoid = game.morphologies[0] == "humanoid"
     window = round(SPEED_WINDOW_S / game.physics.dt)
     com_window, up_window, speeds = None, None, []  # agent0's centre of mass at the window's start, up then; m/s
     while not done.all():
