@@ -163,6 +163,10 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """the networks read the observation in the player's own heading frame (`Game.ego_heading`, envs.policy.ego_frame: every world-frame vector, inertia and the opponent's orientation turned by minus its yaw, the heading's cosine and sine appended; KickAndDefend): what a policy learns facing one way holds facing any way. A start policy (--init-policies) keeps its weights, equal while it faces its seat's start heading (+x, or -x with its weights turned)"""
     target_inputs: bool = False
     """with --ego-frame: in place of the ball's offset the networks read the offset of the point KickAndDefend's target rule picks from the observation (`Game.target`, kick_and_defend.target_point: round behind the ball, then on through it toward the goal), before the turn; a resumed ego-frame run may switch it on (the inputs keep their width)"""
+    bearing_yaw: float = 0.0
+    """with --bearing-frame: the yaw (radians) the kicker reads while it faces the point: the start policy's own walking heading (the RunToGoalHumans runner walks with its torso at about +0.47, 27 degrees off +x)"""
+    bearing_frame: float | None = None
+    """with --target-inputs: the kicker's frame turns from its torso's heading toward the target rule's point until the kicker's yaw off it reads at most this many radians (envs.policy.ego_frame, `ego["toward"]`, `ego["within"]`): a world-frame walker that holds its heading +x by reading it (the RunToGoalHumans runner, --init-policies) then turns toward the point, at most as hard as that yaw makes it; None: the torso's heading frame"""
     init_policies: tuple[str, ...] = ()
     """policy checkpoints that start each role's actor and observation statistics, one per role in seat order (`-`: a fresh start)"""
     start_logstd: float | None = None
@@ -515,8 +519,15 @@ if __name__ == "__main__":
     )
     # each role's networks' spec: the target rule is the kicker's (role and seat 0), the keeper reads the ball
     headings = [heading] * num_roles
+    if args.bearing_frame is not None and not args.target_inputs:
+        raise SystemExit("error: --bearing-frame points the kicker's frame at the target rule's point: set --target-inputs")
     if args.target_inputs:
-        headings[0] = check_heading(heading | {"target": game_cls.target}, game_cls.obs_dim)
+        ego = heading["ego"] | (
+            {"toward": game_cls.target_offset, "within": args.bearing_frame, "yaw": args.bearing_yaw}
+            if args.bearing_frame is not None
+            else {}
+        )
+        headings[0] = check_heading(heading | {"ego": ego, "target": game_cls.target}, game_cls.obs_dim)
     if args.heading_from_world and not (args.heading_inputs and any(p != "-" for p in args.init_policies)):
         raise SystemExit("error: --heading-from-world moves a start policy's vectors (--init-policies) to --heading-inputs")
     if args.start_logstd is not None and not args.resume and not any(p != "-" for p in args.init_policies):

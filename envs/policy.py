@@ -13,7 +13,7 @@ A checkpoint is one `torch.save`d dict, loadable with `torch.load(weights_only=T
 | `action_bound` | float | actions are clipped to +-bound by the env |
 | `obs_clip` | float | normalised observations are clipped to +-obs_clip |
 | `mean_bound` | float | optional: the mean action is mean_bound * tanh(MLP output) (absent: the MLP output) |
-| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none), and optionally `"ego": {"quats": [...], "xy": [...], "inertias": [...]}`, world-frame entries turned into the player's own heading frame first (`ego_frame`), and optionally `"target": {"behind": m, "lead": m, "lateral": m, "detour": m}`, KickAndDefend's ball offset replaced by that of its target rule before that (`kick_and_defend.with_target`) |
+| `heading` | dict | optional: `{"quat": i, "vectors": [j, ...]}`, inputs computed from the observation and appended to it (`heading_inputs`; absent: none), and optionally `"ego": {"quats": [...], "xy": [...], "inertias": [...]}` (and optionally `"toward": j, "within": radians, "yaw": radians`), world-frame entries turned into the player's own heading frame (or that of the pair at j) first (`ego_frame`), and optionally `"target": {"behind": m, "lead": m, "lateral": m, "detour": m}`, KickAndDefend's ball offset replaced by that of its target rule before that (`kick_and_defend.with_target`) |
 | `state_dict` | dict | `actor_mean.*`, `actor_logstd`, `obs_mean`, `obs_var` tensors |
 | `training` | dict | how it was made: script, command, seed, steps, wall time, ... |
 
@@ -97,20 +97,35 @@ def ego_frame(obs, heading: dict):
     obs[:, j+1]) in `ego["xy"]` is rotated by minus the yaw, and each MuJoCo `cinert` block of 10
     in `ego["inertias"]` (inertia xx, yy, zz, xy, xz, yz; mass times offset x, y, z; mass) is
     turned alike. Vertical components, joint angles and body-frame quantities stay as they are.
+    With `ego["toward"]` = j the frame's heading is instead the torso's yaw moved toward the bearing
+    of the ground-plane pair (obs[:, j], obs[:, j+1]) until the yaw off it is at most
+    `ego["within"]` radians: the own quaternion keeps that clipped yaw, and the pair reads as
+    straight ahead once the body is within that of facing it (a bearing frame).
 
     Why: physics and joint torques do not depend on which way the body faces, but a world-frame
     observation does, so a walker trained facing +x sees unfamiliar inputs after a turn and falls
     (docs/zoo-history.md, KickAndDefend). In its own heading frame a turned state reads as the unturned
     one: what a policy learned in one heading holds in every heading. Exact for a turn of the
     whole scene, except where the game clipped a world-frame component (contact forces clipped
-    to +-1 per component are turned as clipped)."""
+    to +-1 per component are turned as clipped). The bearing frame: a world-frame walker that
+    holds its heading +x by reading its yaw holds it toward the pair's direction instead (a
+    target to walk to), which in its own heading frame it cannot (docs/zoo-history.md,
+    KickAndDefend, session 33)."""
     e = heading["ego"]
     out = obs.clone() if isinstance(obs, torch.Tensor) else obs.copy()
     q = heading["quat"]
     w, z = obs[:, q : q + 1], obs[:, q + 3 : q + 4]
-    n = (w * w + z * z + 1e-12) ** 0.5
-    tw, tz = w / n, z / n  # t = (cos(yaw/2), 0, 0, sin(yaw/2)), (N, 1)
-    c, s = tw * tw - tz * tz, 2 * tw * tz  # cos, sin of the yaw
+    if "toward" in e:  # the frame's x axis toward a ground-plane pair, not along the torso's heading
+        xp, j = (torch if isinstance(obs, torch.Tensor) else np), e["toward"]
+        half = xp.arctan2(z, w)  # half the torso's yaw, t's sign as q's
+        off = 2 * half - xp.arctan2(obs[:, j + 1 : j + 2], obs[:, j : j + 1])  # yaw off the pair's bearing
+        off = xp.clip(xp.arctan2(xp.sin(off), xp.cos(off)), -e["within"], e["within"]) + e["yaw"]
+        tw, tz = xp.cos(half - off / 2), xp.sin(half - off / 2)
+        c, s = tw * tw - tz * tz, 2 * tw * tz
+    else:
+        n = (w * w + z * z + 1e-12) ** 0.5
+        tw, tz = w / n, z / n  # t = (cos(yaw/2), 0, 0, sin(yaw/2)), (N, 1)
+        c, s = tw * tw - tz * tz, 2 * tw * tz  # cos, sin of the yaw
 
     idx = _ego_index(tuple(e["quats"]), tuple(e["xy"]), tuple(e["inertias"]))
     if isinstance(obs, torch.Tensor):
@@ -166,21 +181,24 @@ def check_heading(heading, obs_dim: int) -> dict | None:
         q, vectors = int(heading["quat"]), [int(j) for j in heading["vectors"]]
         ego = heading.get("ego")
         if ego is not None:
-            ego = {k: [int(j) for j in ego[k]] for k in EGO_WIDTHS}
+            ego = {k: [int(j) for j in ego[k]] for k in EGO_WIDTHS} | (
+                {k: float(ego[k]) for k in ("within", "yaw")} | {"toward": int(ego["toward"])} if "toward" in ego else {}
+            )
         target = heading.get("target")
         if target is not None:
             target = {k: float(target[k]) for k in kick_and_defend.TARGET}  # target_point's parameters
     except (AttributeError, KeyError, TypeError, ValueError) as e:
         raise ValueError(
             f"heading must be {{'quat': int, 'vectors': [int, ...]}} and optionally 'ego': "
-            f"{{'quats': [...], 'xy': [...], 'inertias': [...]}} and 'target': {{{', '.join(map(repr, kick_and_defend.TARGET))}: "
+            f"{{'quats': [...], 'xy': [...], 'inertias': [...], optionally 'toward': int, 'within': float, 'yaw': float}} and 'target': {{{', '.join(map(repr, kick_and_defend.TARGET))}: "
             f"float}}, got {heading!r}"
         ) from e
     if target is not None and obs_dim != kick_and_defend.KickAndDefend.obs_dim:
         raise ValueError(
             f"heading {heading!r}: a target rule is KickAndDefend's ({kick_and_defend.KickAndDefend.obs_dim} entries), not of {obs_dim}"
         )
-    spans = [(q, 4)] + [(j, 2) for j in vectors] + [(j, EGO_WIDTHS[k]) for k, js in (ego or {}).items() for j in js]
+    spans = [(q, 4)] + [(j, 2) for j in vectors] + [(j, EGO_WIDTHS[k]) for k in EGO_WIDTHS for j in (ego or {}).get(k, [])]
+    spans += [(ego["toward"], 2)] if ego and "toward" in ego else []
     if not all(0 <= j <= obs_dim - width for j, width in spans):
         raise ValueError(f"heading {heading!r} reaches outside an observation of {obs_dim} entries")
     return (

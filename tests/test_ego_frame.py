@@ -120,3 +120,42 @@ def test_an_ego_policy_from_a_world_one_facing_back_acts_alike_facing_minus_x():
     obs[:, 1:5] = quat_mul(np.tile([[0.0, 0.0, 0.0, 1.0]], (4, 1)), tilt)  # yaw pi, tilted
     np.testing.assert_allclose(back.act(obs), base.act(obs), atol=1e-5)
     assert np.abs(plain.act(obs) - base.act(obs)).max() > 1e-2
+
+
+def yaw_of(quats):
+    """(N,) the yaw (radians, in (-pi, pi]) of the twist about z of (N, 4) quaternions (w, x, y, z)."""
+    return np.arctan2(np.sin(2 * np.arctan2(quats[:, 3], quats[:, 0])), np.cos(2 * np.arctan2(quats[:, 3], quats[:, 0])))
+
+
+def test_the_bearing_frame_reads_the_yaw_off_the_pairs_bearing_clipped_and_offset():
+    """ego["toward"] (the ball's offset here): with no clip and no offset the pair reads straight ahead
+    and the own torso's yaw as its yaw off the pair's bearing, and a turned scene reads as the unturned
+    one; clipped to `within` and offset by `yaw`, the torso's yaw reads yaw + clip(yaw off the bearing);
+    at within 0 and yaw 0 it is the heading frame; numpy and torch alike; bad specs refused."""
+    spec = envs.game_class("KickAndDefend-v0").ego_heading
+    plain = {**spec, "ego": {**spec["ego"], "toward": 378, "within": np.pi, "yaw": 0.0}}
+    assert check_heading(plain, 384) == plain
+    for o0, o1, cfrc in turned_scene(seed=2):
+        bearing = np.arctan2(o1[:, 379], o1[:, 378])
+        off = yaw_of(o1[:, 1:5]) - bearing
+        off = np.arctan2(np.sin(off), np.cos(off))
+        assert np.abs(off).max() > 0.3  # the pair is off the torso's heading, so the frames differ
+        e0, e1 = ego_frame(o0, plain), ego_frame(o1, plain)
+        np.testing.assert_allclose(e1[:, 379], 0.0, atol=1e-9)
+        np.testing.assert_allclose(e1[:, 378], np.hypot(o1[:, 378], o1[:, 379]), atol=1e-9)
+        np.testing.assert_allclose(yaw_of(e1[:, 1:5]), off, atol=1e-9)
+        assert (e1[:, 1] >= 0).all()
+        keep = np.ones(384, dtype=bool)
+        keep[276:354] = False  # contact forces: clipped per component
+        keep[381:384] = False  # the goal did not turn with the scene
+        np.testing.assert_allclose(e1[:, keep], e0[:, keep], atol=1e-6, rtol=1e-6)
+        for within, yaw in ((0.2, 0.47), (1.0, -0.3)):
+            s = {**plain, "ego": {**plain["ego"], "within": within, "yaw": yaw}}
+            e = ego_frame(o1, s)
+            np.testing.assert_allclose(yaw_of(e[:, 1:5]), yaw + np.clip(off, -within, within), atol=1e-9)
+            np.testing.assert_allclose(ego_frame(torch.tensor(o1), s).numpy(), e, atol=1e-12)
+        torso = {**plain, "ego": {**plain["ego"], "within": 0.0}}
+        np.testing.assert_allclose(ego_frame(o1, torso), ego_frame(o1, spec), atol=1e-9)
+    for bad in ({**plain, "ego": {**plain["ego"], "toward": 383}}, {**plain, "ego": {**spec["ego"], "toward": 378}}):
+        with pytest.raises(ValueError):
+            check_heading(bad, 384)

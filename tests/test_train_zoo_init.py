@@ -373,6 +373,30 @@ def test_ego_frame_keeps_a_kickers_weights_travels_with_its_checkpoints(tmp_path
         assert_refused_in_one_line(common, args, message, tmp_path / "bad")
 
 
+def test_bearing_frame_points_the_kickers_frame_at_the_target_and_travels_with_its_checkpoint(tmp_path):
+    """--bearing-frame W --bearing-yaw Y (with --target-inputs): the kicker's spec turns its frame
+    toward the target rule's point (ego["toward"], tests/test_ego_frame.py), the keeper's stays the
+    heading frame; the checkpoint carries it and plays alike in numpy; without --target-inputs it
+    is refused in one line before anything is written."""
+    kd = envs.game_class("KickAndDefend-v0")
+    start, keeper, common = kd_start_policies(tmp_path)
+    run, flags = tmp_path / "bearing", ["--ego-frame", "--target-inputs", "--bearing-frame", "0.35", "--bearing-yaw", "0.47"]
+    p = run_script("train_zoo", *common, *flags, "--init-policies", str(start), str(keeper), "--run-dir", str(run))
+    assert p.returncode == 0, p.stderr[-2000:]
+    kicker, meta = envs.policy.load_policy(str(run / "policy_agent0.pt"))
+    ego = kd.ego_heading["ego"] | {"toward": kd.target_offset, "within": 0.35, "yaw": 0.47}
+    assert kicker.heading == kd.ego_heading | {"ego": ego, "target": kd.target} == meta["heading"]
+    assert envs.policy.load_policy(str(run / "policy_agent1.pt"))[0].heading == kd.ego_heading
+    obs = seat_obs("KickAndDefend-v0", 0)
+    np.testing.assert_allclose(envs.policy.NumpyActor(kicker)(obs), kicker.act(obs), rtol=1e-4, atol=1e-4)
+    assert_refused_in_one_line(
+        common,
+        ["--ego-frame", "--bearing-frame", "0.35"],
+        "error: --bearing-frame points the kicker's frame",
+        tmp_path / "bad",
+    )
+
+
 def test_resume_into_another_folder_goes_on_from_a_copy_and_leaves_the_source(tmp_path):
     """--resume SRC --run-dir NEW: a new phase in NEW from a copy of SRC's state (SRC's bytes unchanged,
     NEW's state goes on from SRC's step); NEW holding a different state.pt is refused in one line."""

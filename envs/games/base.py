@@ -76,6 +76,7 @@ class Game:
     # The parameters of a target rule whose point seat 0's policy may read in place of a world-frame
     # offset (envs.policy.with_heading_inputs, the spec's "target"; train_zoo --target-inputs). None: none.
     target: dict | None = None
+    target_offset: int | None = None  # where in the observation the target rule puts its point's offset
     # The game's options (envs/shaping.py) besides the ones every game takes (shaping.COMMON).
     own_options: tuple[str, ...] = ()
 

@@ -222,6 +222,7 @@ class KickAndDefend(Game):
     )
     mask = slice(354, 378)
     target = TARGET  # train_zoo --target-inputs: the ego frame's networks read the target rule's point (with_target)
+    target_offset = 378  # with_target puts the point's offset where the ball's was (train_zoo --bearing-frame)
     heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
     ego_heading = {  # every world-frame entry turned into the own heading's frame (table above)
         "quat": 1,
