@@ -71,6 +71,7 @@ RESUMABLE = (
     "target_kl",
     "learning_rate",
     "gamma",  # the reward's horizon: a later phase may look further ahead (its critic adapts)
+    "anchor_weight",  # and hold a learner nearer its start policy, or let it go
     "sparse_scale",
     "loss_scale",
     "timeout_sparse",
@@ -149,6 +150,8 @@ class Args(GameOptions):  # the game options are flags too: --ctrl-weight, --pus
     """the maximum norm for the gradient clipping"""
     target_kl: float | None = None
     """the target KL divergence threshold"""
+    anchor_weight: float = 0.0
+    """pulls each learner that starts from --init-policies toward its start policy: this weight times the squared distance of their mean actions in units of the start policy's std, halved and summed over the action's entries (the KL divergence between the two at equal std), averaged over the batch, is added to PPO's loss; the start policy, as it started, is kept in state.pt. Why: KickAndDefend training slowed the RunToGoalHumans runner's gait to half its speed (docs/zoo-history.md); 0: none"""
     hidden: tuple[int, ...] = (64, 64)
     """hidden layer widths of actor and critic (tanh MLPs)"""
     tanh_mean: bool = False
@@ -300,10 +303,12 @@ class Agent(nn.Module):
     def get_value(self, x):
         return self.critic(x)
 
+    def action_mean(self, x):
+        mean = self.actor_mean(x)
+        return mean if self.mean_bound is None else self.mean_bound * torch.tanh(mean)
+
     def get_action_and_value(self, x, action=None):
-        action_mean = self.actor_mean(x)
-        if self.mean_bound is not None:
-            action_mean = self.mean_bound * torch.tanh(action_mean)
+        action_mean = self.action_mean(x)
         probs = Normal(action_mean, self.actor_logstd.expand_as(action_mean).exp())
         if action is None:
             action = probs.sample()
@@ -480,6 +485,14 @@ if __name__ == "__main__":
         raise SystemExit(f"error: --frozen-role {args.frozen_role}: {what}")
     # the roles that learn; a frozen one plays the learner from its pool (its one policy) and the fixed opponents
     learning = [r for r in range(num_roles) if r != args.frozen_role]
+    if args.anchor_weight:  # each learner needs a start policy to be pulled toward
+        kept = state.get("anchors", {}) if args.resume else {str(r): p for r, p in enumerate(args.init_policies) if p != "-"}
+        missing = [r for r in learning if str(r) not in kept]
+        if missing:
+            raise SystemExit(
+                f"error: --anchor-weight pulls each learner toward its start policy: role {missing[0]} has none"
+                + (" kept in its state" if args.resume else " (--init-policies)")
+            )
     # each role's batch (its arenas x num_steps) is split into equal minibatches: a remainder minibatch
     # of one sample has no advantage std, and its NaN spread into every weight
     role_batch = args.num_envs // len(learning) * args.num_steps
@@ -646,6 +659,7 @@ if __name__ == "__main__":
     global_step, start_iteration = 0, 1
 
     new_inputs = {}  # role -> the inputs its start policy lacks: they take the first rollout's statistics
+    anchors = {}  # role -> its start policy, which --anchor-weight pulls it toward
     for r, (policy, carried, samples, new) in start_policies.items():
         sd = {k: v for k, v in policy.state_dict().items() if k.startswith("actor")}
         agents[r].load_state_dict(sd, strict=False)  # the critic starts fresh
@@ -658,6 +672,13 @@ if __name__ == "__main__":
         obs_rms[r].count = float(samples or role_batch)
         if new:
             new_inputs[r] = new
+        # the start policy as it starts (its heading inputs' statistics are the first rollout's, at zero weight)
+        anchors[r] = {
+            "actor_mean": copy.deepcopy(agents[r].actor_mean.state_dict()),
+            "obs_mean": policy.obs_mean.clone(),
+            "obs_var": policy.obs_var.clone(),
+            "actor_logstd": policy.actor_logstd.detach().clone(),
+        }
         inputs = (
             (
                 f" (and {len(new)} heading inputs at zero weight{'; the vectors moved to theirs' if args.heading_from_world else ''})"
@@ -680,6 +701,7 @@ if __name__ == "__main__":
             obs_rms[r].load_state_dict(state["obs_rms"][r])
             reward_scalers[r].rms.load_state_dict(state["ret_rms"][r])
             pools[r] = state["pools"][r]
+        anchors = {int(r): a for r, a in state.get("anchors", {}).items()}
         global_step, start_iteration = int(state["global_step"]), int(state["iteration"]) + 1
         rng = np.random.default_rng(args.seed + start_iteration)
         torch.manual_seed(args.seed + start_iteration)
@@ -715,6 +737,7 @@ if __name__ == "__main__":
             "obs_rms": [m.state_dict() for m in obs_rms],
             "ret_rms": [s.rms.state_dict() for s in reward_scalers],  # the returns start anew on resume
             "pools": pools,
+            "anchors": {str(r): a for r, a in anchors.items()},
         }
         try:
             atomic_save(state, os.path.join(run_dir, "state.pt"))
@@ -857,6 +880,16 @@ if __name__ == "__main__":
 
             # flatten the batch
             b_obs = S["obs"].reshape((-1, obs_dim))
+            if args.anchor_weight:  # the start policy's mean actions, on its own statistics
+                an = anchors[r]
+                with torch.no_grad():
+                    x0 = torch.tensor(raw_obs[r].reshape(-1, obs_dim), dtype=torch.float32)
+                    x0 = torch.clamp((x0 - an["obs_mean"]) / torch.sqrt(an["obs_var"] + 1e-8), -10.0, 10.0)
+                    anchor_net = copy.deepcopy(agent.actor_mean)
+                    anchor_net.load_state_dict(an["actor_mean"])
+                    b_anchor = anchor_net(x0)
+                    b_anchor = b_anchor if agent.mean_bound is None else agent.mean_bound * torch.tanh(b_anchor)
+                    anchor_std = an["actor_logstd"].exp()
             b_logprobs = S["logprobs"].reshape(-1)
             b_actions = S["actions"].reshape((-1, S["actions"].shape[-1]))
             b_advantages = advantages.reshape(-1)
@@ -890,6 +923,10 @@ if __name__ == "__main__":
                     )
                     entropy_loss = entropy.mean()
                     loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                    if args.anchor_weight:
+                        diff = (agent.action_mean(b_obs[mb_inds]) - b_anchor[mb_inds]) / anchor_std
+                        anchor_loss = 0.5 * (diff**2).sum(1).mean()
+                        loss = loss + args.anchor_weight * anchor_loss
                     optimizers[r].zero_grad()
                     loss.backward()
                     nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
@@ -904,6 +941,8 @@ if __name__ == "__main__":
             writer.add_scalar(f"losses/{p}value_loss", v_loss.item(), global_step)
             writer.add_scalar(f"losses/{p}policy_loss", pg_loss.item(), global_step)
             writer.add_scalar(f"losses/{p}entropy", entropy_loss.item(), global_step)
+            if args.anchor_weight:
+                writer.add_scalar(f"losses/{p}anchor_loss", anchor_loss.item(), global_step)
             writer.add_scalar(f"losses/{p}old_approx_kl", old_approx_kl.item(), global_step)
             writer.add_scalar(f"losses/{p}approx_kl", approx_kl.item(), global_step)
             writer.add_scalar(f"losses/{p}clipfrac", np.mean(clipfracs), global_step)

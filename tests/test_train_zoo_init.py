@@ -397,6 +397,50 @@ def test_bearing_frame_points_the_kickers_frame_at_the_target_and_travels_with_i
     )
 
 
+def test_anchor_weight_holds_a_learner_near_its_start_policy_kept_in_its_state(tmp_path):
+    """--anchor-weight: the start policies are kept in state.pt as they started, and a large weight
+    keeps each learner's mean action far nearer its start policy's than the same run without it;
+    the weight may change on --resume; a learner without a start policy (fresh, or a state that
+    kept none) is refused in one line before anything is written."""
+    _, keeper, common = kd_start_policies(tmp_path)
+    start = tmp_path / "trained.pt"  # statistics of many samples: they hardly move in this run, the weights do
+    save_policy(
+        str(start),
+        random_policy(384, 17),
+        env_id="KickAndDefend-v0",
+        seat="agent0",
+        action_bound=0.4,
+        training={"global_step": 10**9},
+    )
+    common = [*common, "--learning-rate", "0.003", "--total-timesteps", "2048", "--init-policies", str(start), str(keeper)]
+    obs = seat_obs("KickAndDefend-v0", 0)
+    base = envs.policy.load_policy(str(start))[0].act(obs)
+    moved = {}
+    for weight in ("0", "100"):
+        run = tmp_path / f"w{weight}"
+        p = run_script("train_zoo", *common, "--anchor-weight", weight, "--run-dir", str(run))
+        assert p.returncode == 0, p.stderr[-2000:]
+        moved[weight] = np.abs(envs.policy.load_policy(str(run / "policy_agent0.pt"))[0].act(obs) - base).mean()
+    assert moved["100"] < 0.2 * moved["0"], moved
+    state = torch.load(tmp_path / "w100" / "state.pt", weights_only=True)
+    start_sd = envs.policy.load_policy(str(start))[0].state_dict()
+    for k, v in state["anchors"]["0"]["actor_mean"].items():
+        torch.testing.assert_close(v, start_sd[f"actor_mean.{k}"])
+    p = run_script("train_zoo", "--resume", str(tmp_path / "w0" / "state.pt"), "--total-timesteps", "2176")
+    assert p.returncode == 0, p.stderr[-2000:]  # no weight, no anchor needed
+    p = run_script(
+        "train_zoo", "--resume", str(tmp_path / "w100" / "state.pt"), "--total-timesteps", "2176", "--anchor-weight", "1"
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    _, _, fresh = kd_start_policies(tmp_path)
+    assert_refused_in_one_line(
+        fresh,
+        ["--anchor-weight", "1"],
+        "error: --anchor-weight pulls each learner toward its start policy: role 0",
+        tmp_path / "bad",
+    )
+
+
 def test_resume_into_another_folder_goes_on_from_a_copy_and_leaves_the_source(tmp_path):
     """--resume SRC --run-dir NEW: a new phase in NEW from a copy of SRC's state (SRC's bytes unchanged,
     NEW's state goes on from SRC's step); NEW holding a different state.pt is refused in one line."""
