@@ -404,14 +404,8 @@ def test_anchor_weight_holds_a_learner_near_its_start_policy_kept_in_its_state(t
     kept none) is refused in one line before anything is written."""
     _, keeper, common = kd_start_policies(tmp_path)
     start = tmp_path / "trained.pt"  # statistics of many samples: they hardly move in this run, the weights do
-    save_policy(
-        str(start),
-        random_policy(384, 17),
-        env_id="KickAndDefend-v0",
-        seat="agent0",
-        action_bound=0.4,
-        training={"global_step": 10**9},
-    )
+    seat = {"env_id": "KickAndDefend-v0", "seat": "agent0", "action_bound": 0.4}
+    save_policy(str(start), random_policy(384, 17), **seat, training={"global_step": 10**9})
     common = [*common, "--learning-rate", "0.003", "--total-timesteps", "2048", "--init-policies", str(start), str(keeper)]
     obs = seat_obs("KickAndDefend-v0", 0)
     base = envs.policy.load_policy(str(start))[0].act(obs)
