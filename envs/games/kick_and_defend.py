@@ -85,18 +85,21 @@ def target_point(bpos, own, behind, lead, lateral, detour):
     return np.where(lined[:, None], b + lead * u, b - behind * u + detour * side * normal)
 
 
+BALL_OFFSET = 378  # obs[378:380]: ball xy - own xy, where with_target puts the target point's offset
+
+
 def with_target(obs, spec):
     """Observations (N, 384), numpy or torch, with the ball's offset (obs 378:380) replaced by the
     offset of `target_point` (its parameters: `spec`), worked out from the observation alone (the
     ball's position from obs 381:383, the kicker's own from the ball's offset): a copy."""
     as_torch = not isinstance(obs, np.ndarray)
     x = obs.detach().cpu().numpy().astype(np.float64) if as_torch else np.asarray(obs, dtype=np.float64)
-    offset = x[:, 378:380]
+    offset = x[:, BALL_OFFSET : BALL_OFFSET + 2]
     bpos = np.stack([GOAL_X - x[:, 381], MOUTH_Y - x[:, 382]], 1)
     own = bpos - offset
     rel = target_point(bpos, own, **spec) - own
     out = obs.clone() if as_torch else obs.copy()
-    out[:, 378:380] = obs.new_tensor(rel) if as_torch else rel
+    out[:, BALL_OFFSET : BALL_OFFSET + 2] = obs.new_tensor(rel) if as_torch else rel
     return out
 
 
@@ -222,7 +225,7 @@ class KickAndDefend(Game):
     )
     mask = slice(354, 378)
     target = TARGET  # train_zoo --target-inputs: the ego frame's networks read the target rule's point (with_target)
-    target_offset = 378  # with_target puts the point's offset where the ball's was (train_zoo --bearing-frame)
+    target_offset = BALL_OFFSET  # with_target puts the point's offset where the ball's was (train_zoo --bearing-frame)
     heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
     ego_heading = {  # every world-frame entry turned into the own heading's frame (table above)
         "quat": 1,
