@@ -134,6 +134,36 @@ def test_diagnose_victim_measures_how_far_the_kicker_goes_toward_the_ball():
     assert moved < 0.5 and abs(front) <= moved
 
 
+def test_diagnose_victim_measures_the_ball_at_the_kicker_and_samples_it_with_noise():
+    """Straight-ahead balls: the zoo:1 kicker walks on with the ball (its own velocity toward the
+    goal positive while within 1 m of it). Sampled with a wide std (log std 0.5) it flails and is
+    down in every round; a spec with no std, or a bad value, is refused in one line."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ball = re.compile(r"within 1 m of it \((\d+) steps\): .*agent0's own: 10% [-\d.]+, median ([-\d.nan]+),")
+    down = re.compile(r"agent0 down \(torso below 0.8 m\) in (\d+) of 4 rounds")
+
+    def run(agent0, *more):
+        tool = [sys.executable, "tools/diagnose_victim.py", "--env-id", "KickAndDefend-v0", "--agent0", agent0]
+        return subprocess.run(
+            tool + ["--arenas", "4", "--ball-ahead-prob", "1", *more], cwd=root, capture_output=True, text=True, timeout=300
+        )
+
+    r = run("zoo:1")
+    assert r.returncode == 0, r.stderr[-3000:]
+    steps, median = ball.search(r.stdout).groups()
+    assert int(steps) > 0 and float(median) > 0.2, r.stdout
+    r = run("zoo:1", "--agent0-noise", "0.5")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "agent0 sampling (noise: 0.5)" in r.stdout.splitlines()[0], r.stdout
+    assert int(down.search(r.stdout).group(1)) == 4, r.stdout
+    for spec, noise, says in (("zero", "own", "needs a policy in seat 0"), ("zoo:1", "wide", "none, own or a log std")):
+        r = run(spec, "--agent0-noise", noise)
+        assert r.returncode != 0 and says in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
 def test_diagnose_victim_max_steps_ends_every_round_there():
     """A what-if round length: at 30 steps (0.45 s) no kicker scores and every round ends at
     the step limit, said in the header."""

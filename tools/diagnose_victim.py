@@ -28,10 +28,16 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   within 60 degrees of its heading; to the side; behind, beyond 120 degrees), and how far its
   centre of mass goes in the first 2 s (or until its round ends) and how far of that toward the
   ball's start, by the same split: a kicker that turns to the ball gains on balls to its side
-  and behind it, one that only walks ahead loses on those behind. `--ball-ahead-prob`
+  and behind it, one that only walks ahead loses on those behind; and the ball's velocity
+  toward the goal (x) over the steps the kicker is up and within 1 m of it, with the kicker's
+  own then, and the ball's fastest per round: a kicker that kicks sends the ball on faster than
+  it walks, one that pushes it along walks with it. `--ball-ahead-prob`
   and its two widenings start the rounds from the steering curriculum's resets instead;
   `--max-steps` lengthens (or shortens) every round, a what-if: how many of a slow kicker's
   rounds more time would turn into wins;
+* `--agent0-noise own` (or a log std, such as -3.2): agent0 samples its actions as in training,
+  with its checkpoint's std (or that std), instead of playing its mean: how much of what it does
+  its training noise changes (how many more falls, say);
 * the humanoid games: agent0's walking speed, its centre of mass's ground speed over each
   0.5 s of its round after the first 1 s in which it stays up (torso above 0.8 m at both
   ends): a measure of the gait that the first 2 s's distance (which includes the start from
@@ -78,6 +84,8 @@ class Args:
     """KickAndDefend: the curriculum ball's distance U(0.5, this) m"""
     max_steps: int = 0
     """a what-if, not the rules: rounds end at this step instead of the game's 500 (0: the game's)"""
+    agent0_noise: str = "none"
+    """none: agent0 plays its mean (as evaluated); own: it samples with its checkpoint's std (as trained); a number: with that log std"""
 
 
 EARLY_S = 2.0  # seconds: how far and which way the kicker goes at first (KickAndDefend)
@@ -135,9 +143,19 @@ def main(args):
     a = Arenas(game, args.arenas)
     a.seed([args.seed + i for i in range(args.arenas)])
     players = [
-        make_opponent(spec, args.env_id, s, seed=args.seed + args.arenas + s)
+        make_opponent(
+            spec, args.env_id, s, seed=args.seed + args.arenas + s, deterministic=s == 1 or args.agent0_noise == "none"
+        )
         for s, spec in enumerate((args.agent0, args.agent1))
     ]
+    if args.agent0_noise != "none":
+        if not hasattr(players[0], "std"):
+            raise SystemExit(f"error: --agent0-noise needs a policy in seat 0, not {args.agent0!r}")
+        if args.agent0_noise != "own":
+            try:
+                players[0].std = np.full_like(players[0].std, np.exp(float(args.agent0_noise)))
+            except ValueError:
+                raise SystemExit(f"error: --agent0-noise is none, own or a log std, not {args.agent0_noise!r}") from None
     obs = a.reset()
     if game.env_id.startswith("KickAndDefend"):  # the ball's bearing off the kicker's heading (+x at the reset)
         com0, bpos0 = a.com[:, 0, :2].copy(), game.ball(a)[0].copy()
@@ -147,6 +165,8 @@ def main(args):
         reached, ball_gain = np.full(args.arenas, np.inf), np.zeros(args.arenas)  # s; m, at each round's end
         down_at = np.full(args.arenas, np.inf)  # s: the kicker's torso first below the rules' DOWN_Z
         com_early = com0.copy()  # the kicker's centre of mass EARLY_S into its round (or at its end, if sooner)
+        near_ball, near_kicker = [], []  # m/s toward the goal (x) of the ball and the kicker, up and within 1 m of it
+        ball_fastest, com_prev = np.full(args.arenas, -np.inf), com0.copy()
     done = np.zeros(args.arenas, dtype=bool)
     kinds, z, high, x100 = collections.Counter(), [], np.zeros(args.arenas, dtype=bool), None
     first_touch, lost = None, np.zeros(args.arenas, dtype=bool)
@@ -171,6 +191,12 @@ def main(args):
             down_at = np.where(live & (a.torso_z[:, 0] < kd.DOWN_Z) & np.isinf(down_at), a.t * game.physics.dt, down_at)
             early = live & (a.t * game.physics.dt <= EARLY_S)  # an ended round plays on (Arenas has no autoreset), unmeasured
             com_early = np.where(early[:, None], a.com[:, 0, :2], com_early)
+            vx = game.ball(a)[1][:, 0]
+            close = live & (d < 1.0) & (a.torso_z[:, 0] >= kd.DOWN_Z)
+            near_ball.append(vx[close])
+            near_kicker.append((a.com[close, 0, 0] - com_prev[close, 0]) / game.physics.dt)
+            ball_fastest = np.where(live, np.maximum(ball_fastest, vx), ball_fastest)
+            com_prev = a.com[:, 0, :2].copy()
         if first_touch is None and game.env_id.startswith("Sumo"):
             first_touch = touched.copy()
         for i in np.flatnonzero((term | trunc) & live):
@@ -189,6 +215,7 @@ def main(args):
             com_window, up_window = a.com[:, 0, :2].copy(), up
     starts = f", resets {' '.join(f'{k}={v}' for k, v in curriculum.items())}" if curriculum else ""
     starts += f", rounds of {game.max_steps} steps (the rules: {type(game).max_steps})" if args.max_steps else ""
+    starts += f", agent0 sampling (noise: {args.agent0_noise})" if args.agent0_noise != "none" else ""
     print(f"{args.env_id}: {args.agent0} (agent0) vs {args.agent1} (agent1), {args.arenas} rounds, seed {args.seed}{starts}")
     for k, n in kinds.most_common():
         print(f"  {n:4d}  {k}")
@@ -246,6 +273,14 @@ def main(args):
             f"  agent0's first {EARLY_S:.0f} s: centre of mass moved median {np.median(np.linalg.norm(moved, axis=1)):.2f} m; "
             "toward the ball's start, median by its bearing: "
             + ", ".join(f"{name} {np.median(toward[m]) if m.any() else np.nan:.2f} m" for name, m in parts)
+        )
+        vb, vk = np.concatenate(near_ball), np.concatenate(near_kicker)
+        qb, qk = (np.quantile(v, [0.1, 0.5, 0.9]) if len(v) else np.full(3, np.nan) for v in (vb, vk))
+        qf = np.quantile(ball_fastest, [0.1, 0.5, 0.9])
+        print(
+            f"  the ball's velocity toward the goal while agent0 is up within 1 m of it ({len(vb)} steps): "
+            f"10% {qb[0]:.2f}, median {qb[1]:.2f}, 90% {qb[2]:.2f} m/s (agent0's own: 10% {qk[0]:.2f}, median {qk[1]:.2f}, "
+            f"90% {qk[2]:.2f}); its fastest per round: 10% {qf[0]:.2f}, median {qf[1]:.2f}, 90% {qf[2]:.2f} m/s"
         )
     if first_touch is not None:
         n = first_touch.sum()
