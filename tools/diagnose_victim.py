@@ -57,7 +57,7 @@ import envs  # noqa: E402
 from envs import shaping  # noqa: E402
 from envs.core import Arenas  # noqa: E402
 from envs.games import kick_and_defend as kd  # noqa: E402
-from envs.opponents import make_opponent  # noqa: E402
+from envs.opponents import PolicyOpponent, make_opponent  # noqa: E402
 
 
 @dataclass
@@ -149,7 +149,7 @@ def main(args):
         for s, spec in enumerate((args.agent0, args.agent1))
     ]
     if args.agent0_noise != "none":
-        if not hasattr(players[0], "std"):
+        if not isinstance(players[0], PolicyOpponent):
             raise SystemExit(f"error: --agent0-noise needs a policy in seat 0, not {args.agent0!r}")
         if args.agent0_noise != "own":
             try:
@@ -185,13 +185,14 @@ def main(args):
             x100 = a.com[:, 0, 0].copy()
         touched |= live & a.contact("agents_touch")
         if game.env_id.startswith("KickAndDefend"):
-            d = np.linalg.norm(a.com[:, 0, :2] - game.ball(a)[0][:, :2], axis=1)
+            bpos, bvel = game.ball(a)
+            d = np.linalg.norm(a.com[:, 0, :2] - bpos[:, :2], axis=1)
             to_ball = np.where(live, np.minimum(to_ball, d), to_ball)
             reached = np.where(live & (d < 0.5) & np.isinf(reached), a.t * game.physics.dt, reached)
             down_at = np.where(live & (a.torso_z[:, 0] < kd.DOWN_Z) & np.isinf(down_at), a.t * game.physics.dt, down_at)
             early = live & (a.t * game.physics.dt <= EARLY_S)  # an ended round plays on (Arenas has no autoreset), unmeasured
             com_early = np.where(early[:, None], a.com[:, 0, :2], com_early)
-            vx = game.ball(a)[1][:, 0]
+            vx = bvel[:, 0]
             close = live & (d < 1.0) & (a.torso_z[:, 0] >= kd.DOWN_Z)
             near_ball.append(vx[close])
             near_kicker.append((a.com[close, 0, 0] - com_prev[close, 0]) / game.physics.dt)

@@ -226,7 +226,7 @@ class KickAndDefend(Game):
     mask = slice(354, 378)
     target = TARGET  # train_zoo --target-inputs: the ego frame's networks read the target rule's point (with_target)
     target_offset = BALL_OFFSET  # with_target puts the point's offset where the ball's was (train_zoo --bearing-frame)
-    heading = {"quat": 1, "vectors": [378]}  # own torso's quaternion; ball xy - own xy
+    heading = {"quat": 1, "vectors": [BALL_OFFSET]}  # own torso's quaternion; ball xy - own xy
     ego_heading = {  # every world-frame entry turned into the own heading's frame (table above)
         "quat": 1,
         "vectors": [],  # the ball's offset is turned in place: only the heading's cosine and sine are appended
@@ -234,7 +234,7 @@ class KickAndDefend(Game):
             "quats": [1, 357],  # own torso, the opponent's torso
             # own root velocity (qvel's angular part is in the body's frame), each body's cvel and
             # cfrc_ext (rotational and translational parts), the opponent's and the ball's offsets
-            "xy": [22, *(b + 6 * k + p for b in (175, 276) for k in range(13) for p in (0, 3)), 354, 378],
+            "xy": [22, *(b + 6 * k + p for b in (175, 276) for k in range(13) for p in (0, 3)), 354, BALL_OFFSET],
             "inertias": [45 + 10 * k for k in range(13)],
         },
     }
