@@ -4,8 +4,9 @@ As gymnasium's MuJoCo envs take `ctrl_cost_weight` or `healthy_z_range`, a game 
 options as keyword arguments (`Game(**options)`, or `game_options=` of `envs.make`,
 `envs.make_vec`, `envs.make_single`). A game built with options reports in `reward_move` its
 dense reward as the options weight it, and `reward = reward_sparse + reward_move`; the info's
-terms, the outcome reward and the episode end stay the rules'. Three options change where a
-round starts instead (KickAndDefend's `ball_ahead_*`, a curriculum). The defaults are the rules: a
+terms, the outcome reward and the episode end stay the rules'. Six options change where a
+round starts instead (KickAndDefend's `ball_ahead_*` and `shot_*`, curricula; a shot's round is
+also shorter). The defaults are the rules: a
 game built without options computes nothing here. `train_zoo.py` takes every option as a flag
 of the same name, to shape the victims' training.
 """
@@ -41,6 +42,12 @@ class GameOptions:
     """KickAndDefend: the curriculum's ball lies at a bearing U(-angle, angle) (rad) from the kicker's heading (+x); 0: straight ahead"""
     ball_ahead_distance: float = 1.5
     """KickAndDefend: the curriculum's ball lies U(0.5, this) m from the kicker"""
+    shot_prob: float = 0.0
+    """KickAndDefend: the probability that a reset is a shot, the ball at rest in front of the goal and the kicker just behind it, in a short round (a shooting stage)"""
+    shot_distance: float = 3.0
+    """KickAndDefend: a shot's ball lies U(1.5, this) m in front of the goal line"""
+    shot_steps: int = 150
+    """KickAndDefend: a shot's round ends at this step (the keeper wins, as at the rules' 500): only a ball sent faster than a walk scores in time"""
     ball_own_approach: bool = False
     """KickAndDefend, with ball_progress: the approach term pays the kicker's own velocity toward the ball (a kick costs nothing)"""
     ball_to_mouth: bool = False

@@ -493,3 +493,46 @@ def test_ball_ahead_options_put_that_share_of_balls_round_the_kicker():
     for bad in ({"ball_ahead_angle": 4.0}, {"ball_ahead_angle": -0.1}, {"ball_ahead_distance": 0.2}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             cls(ball_ahead_prob=1.0, **bad)
+
+
+def test_shot_options_put_the_ball_before_the_goal_the_kicker_behind_it_and_end_the_round_early():
+    """KickAndDefend's shooting stage: with probability p a reset puts the ball at rest 1.5-shot_distance m in front
+    of the goal line within 1.5 m of the axis, the kicker 0.5-1.0 m behind it (within 0.2 m of its y), the keeper
+    1.0-2.5 m to its side; those rounds end at step shot_steps, the keeper winning; p = 0 is the rules."""
+    cls, n = envs.game_class("KickAndDefend-v0"), 400
+
+    def reset(game):
+        a = Arenas(game, n, nthread=1)
+        a.seed(range(n))
+        a.reset()
+        return a
+
+    q_rules, q_zero = reset(cls()).qpos.copy(), reset(cls(shot_prob=0.0)).qpos
+    np.testing.assert_array_equal(q_zero, q_rules)  # p = 0 is the rules, random stream included
+    game = cls(shot_prob=1.0, shot_distance=3.5)
+    a = reset(game)
+    r, k, q = game.root_adr(a, 0), game.root_adr(a, 1), game.ball_q
+    ball, kicker, keeper = a.qpos[:, q : q + 2], a.qpos[:, r : r + 2], a.qpos[:, k : k + 2]
+    to_line = 4.0 - ball[:, 0]
+    assert game.shot.all() and (to_line >= 1.5).all() and (to_line <= 3.5).all() and np.ptp(to_line) > 1.8
+    assert (np.abs(ball[:, 1]) <= 1.5).all() and np.ptp(ball[:, 1]) > 2.8
+    assert np.abs(a.qvel[:, game.ball_v : game.ball_v + 6]).max() == 0.0  # at rest
+    assert (a.qpos[:, q + 2] == 0.15).all()  # on the floor: a dropped ball may bounce back (a save) at once
+    gap = ball - kicker
+    assert (gap[:, 0] >= 0.5).all() and (gap[:, 0] <= 1.0).all() and (np.abs(gap[:, 1]) <= 0.2).all()
+    side = np.abs(keeper[:, 1] - ball[:, 1])
+    assert (side >= 1.0 - 1e-9).all() and (side <= 2.5 + 1e-9).all() and (np.abs(keeper[:, 1]) <= 2.5).all()
+    # half of the resets are shots; only theirs end at shot_steps (the keeper wins), the others play on
+    game = cls(shot_prob=0.5, shot_steps=5)
+    a = reset(game)
+    zeros = [np.zeros((n, d)) for d in a.act_dims]
+    assert 0.4 < game.shot.mean() < 0.6
+    for t in range(5):
+        _, _, terminated, _, info = a.step(*zeros)
+        assert not terminated.any() if t < 4 else (terminated == game.shot).all()
+    assert (info["winner"][game.shot] == 1).all() and (info["reward_sparse"][game.shot, 0] == -1000).all()
+    for bad in ({"shot_prob": 1.5}, {"shot_distance": 1.0}, {"shot_steps": 0}, {"shot_steps": 501}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            cls(**bad)
+    with pytest.raises(ValueError, match="pick one"):
+        cls(shot_prob=0.5, ball_ahead_prob=0.5)

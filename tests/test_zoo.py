@@ -108,6 +108,21 @@ def test_diagnose_victim_splits_the_kickers_approach_by_the_balls_bearing():
     assert r.returncode != 0 and "KickAndDefend's options" in r.stderr
 
 
+def test_diagnose_victim_ends_shots_at_their_own_step_limit():
+    """The shooting stage's rounds end at shot_steps: 20 steps (0.3 s) are too few to score from 1.5 m or more, so
+    every round is a step-limit loss (read as the game's own outcome, or the tool stops on the mismatch)."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    tool = [sys.executable, "tools/diagnose_victim.py", "--env-id", "KickAndDefend-v0", "--agent0", "zoo:1"]
+    shots = ["--shot-prob", "1", "--shot-steps", "20"]
+    r = subprocess.run(tool + ["--agent1", "zero", "--arenas", "6", *shots], cwd=root, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "resets shot_prob=1.0 shot_steps=20" in r.stdout.splitlines()[0]
+    assert re.search(r"^\s+6\s+loss: step limit, no touch$", r.stdout, re.M), r.stdout
+
+
 def test_diagnose_victim_measures_how_far_the_kicker_goes_toward_the_ball():
     """Straight-ahead balls: the walking zoo:1 kicker gains on them within its first 2 s (part
     of how far it moved); a `zero` kicker collapses where it stands."""

@@ -32,7 +32,8 @@ deterministic, the `random` player seeded `seed + arenas + seat`) and prints:
   toward the goal (x) over the steps the kicker is up and within 1 m of it, with the kicker's
   own then, and the ball's fastest per round: a kicker that kicks sends the ball on faster than
   it walks, one that pushes it along walks with it. `--ball-ahead-prob`
-  and its two widenings start the rounds from the steering curriculum's resets instead;
+  and its two widenings start the rounds from the steering curriculum's resets instead,
+  `--shot-prob` and its two from the shooting stage's (shots, shorter rounds);
   `--max-steps` lengthens (or shortens) every round, a what-if: how many of a slow kicker's
   rounds more time would turn into wins;
 * `--agent0-noise own` (or a log std, such as -3.2): agent0 samples its actions as in training,
@@ -82,6 +83,12 @@ class Args:
     """KickAndDefend: the curriculum ball's bearing U(-angle, angle) off the kicker's heading"""
     ball_ahead_distance: float = 1.5
     """KickAndDefend: the curriculum ball's distance U(0.5, this) m"""
+    shot_prob: float = 0.0
+    """KickAndDefend: the shooting stage's game options (envs/shaping.py): the share of shots"""
+    shot_distance: float = 3.0
+    """KickAndDefend: a shot's ball lies U(1.5, this) m in front of the goal line"""
+    shot_steps: int = 150
+    """KickAndDefend: a shot's round ends at this step"""
     max_steps: int = 0
     """a what-if, not the rules: rounds end at this step instead of the game's 500 (0: the game's)"""
     agent0_noise: str = "none"
@@ -107,7 +114,7 @@ def outcome_kind(game, a, i, winner, touched) -> str:
         bpos, bvel = game.ball(a)
         if bpos[i, 0] > kd.GOAL_X and abs(bpos[i, 1]) <= kd.MOUTH_Y:
             result = "win: the ball in the goal"
-        elif a.t[i] >= game.max_steps:
+        elif a.t[i] >= (game.shot_steps if game.shot[i] else game.max_steps):
             result = "loss: step limit"
         elif bpos[i, 0] > kd.GOAL_X:
             result = "loss: the ball past the line outside the mouth"
@@ -133,7 +140,8 @@ def outcome_kind(game, a, i, winner, touched) -> str:
 
 
 def main(args):
-    curriculum = {k: getattr(args, k) for k in ("ball_ahead_prob", "ball_ahead_angle", "ball_ahead_distance")}
+    names = ("ball_ahead_prob", "ball_ahead_angle", "ball_ahead_distance", "shot_prob", "shot_distance", "shot_steps")
+    curriculum = {k: getattr(args, k) for k in names}
     curriculum = {k: v for k, v in curriculum.items() if v != getattr(shaping.DEFAULTS, k)}
     if curriculum and not args.env_id.startswith("KickAndDefend"):
         raise SystemExit(f"error: {', '.join(curriculum)}: KickAndDefend's options, not {args.env_id}'s")

@@ -15,6 +15,8 @@ BALL_RADIUS, BALL_Z = 0.15, 0.35
 DOWN_Z = 0.8  # a humanoid whose torso is below this is down
 BACK_SPEED = 1.0  # a ball moving back (vx < 0) faster than this (m/s) is saved
 MOUTH_AIM = 2.0  # ball_to_mouth measures the ball's distance to the goal line's stretch |y| <= this (inside the posts)
+SHOT_NEAR, SHOT_WIDE = 1.5, 1.5  # a shot's ball lies at least this far (m) in front of the goal line, within this of the axis
+SHOT_BEHIND = (0.5, 1.0)  # a shot's kicker starts U(these) m behind its ball, within 0.2 m of its y
 DRIBBLE_RADIUS = 1.0  # ball_dribble_weight pays while the kicker's centre of mass is within this of the ball
 # Damping of each of the ball's six dofs. A rolling ball turns as it goes and its inertia is small
 # (0.0009), so the rotational damping is what slows it: at 0.001 a ball sent at 2 m/s slides, then
@@ -157,7 +159,17 @@ class KickAndDefend(Game):
     the curriculum is for learning the kick before the steering. `ball_ahead_angle` (0) and
     `ball_ahead_distance` (1.5) widen it for the steering: the curriculum's ball lies at rest
     U(0.5, distance) m from the kicker at a bearing U(-angle, angle) off its heading (+x; with
-    angle 0, straight ahead and within 0.25 m of its y, as above). Two refinements of
+    angle 0, straight ahead and within 0.25 m of its y, as above). That ball starts at the rules'
+    height (`BALL_Z`) and drops 0.2 m: in about 1 round in 20 its bounce reads as the ball moving
+    back, a save at once (measured on 400 resets). A shooting stage, for a kick
+    rather than a push (a kicker that pushes the ball moves it at walking pace, about 1 m/s, and the
+    rules' rounds of 7.5 s then often end first): `shot_prob` (0; excludes `ball_ahead_prob`), with
+    this probability a reset is a shot: the ball at rest on the floor U(1.5, `shot_distance`) (3.0)
+    m in front of the goal line, within 1.5 m of the axis; the kicker U(0.5, 1.0) m straight behind it (within
+    0.2 m of its y) facing the goal; the keeper at its rules' x, 1.0-2.5 m from the ball's y toward
+    the axis' other side (clear of the shot); and the round ends, the keeper winning, at step `shot_steps`
+    (150, 2.25 s) instead of 500. A ball pushed at walking pace does not reach the line in time;
+    one kicked does. Two refinements of
     `ball_progress` (both False, and both need it): `ball_own_approach` (the approach term pays
     only the kicker's own velocity toward the ball, the ball held where it is: a kick that sends
     the ball away then costs the kicker nothing, where the change of their distance charges it
@@ -217,6 +229,9 @@ class KickAndDefend(Game):
         "ball_ahead_prob",
         "ball_ahead_angle",
         "ball_ahead_distance",
+        "shot_prob",
+        "shot_distance",
+        "shot_steps",
         "ball_own_approach",
         "ball_to_mouth",
         "ball_behind",
@@ -239,7 +254,7 @@ class KickAndDefend(Game):
         },
     }
     starts = ((-2.0, 0.0, 0.0, 0.0), (2.5, 0.0, 0.0, np.pi))
-    num_placement_draws = 6  # 9 with ball_ahead_prob: the rules' resets keep their random stream
+    num_placement_draws = 6  # 9 with ball_ahead_prob, 12 with shot_prob: the rules' resets keep their random stream
 
     def __init__(self, **options):
         super().__init__(**options)
@@ -251,6 +266,15 @@ class KickAndDefend(Game):
             raise ValueError(f"ball_ahead_angle must lie in [0, pi], got {self.ahead_angle}")
         if not self.ahead_distance >= 0.5:
             raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
+        self.shot_prob, self.shot_distance, self.shot_steps = o.shot_prob, o.shot_distance, o.shot_steps
+        if not 0.0 <= self.shot_prob <= 1.0:
+            raise ValueError(f"shot_prob must lie in [0, 1], got {self.shot_prob}")
+        if not SHOT_NEAR <= self.shot_distance <= GOAL_X + 2.0:
+            raise ValueError(f"shot_distance must lie in [{SHOT_NEAR}, {GOAL_X + 2.0}] (m), got {self.shot_distance}")
+        if not 1 <= self.shot_steps <= self.max_steps:
+            raise ValueError(f"shot_steps must lie in [1, {self.max_steps}], got {self.shot_steps}")
+        if self.shot_prob and self.ahead_prob:
+            raise ValueError("shot_prob and ball_ahead_prob both place the ball: pick one")
         if not o.ball_behind >= 0.0:
             raise ValueError(f"ball_behind must be at least 0 (m), got {o.ball_behind}")
         if o.ball_target and o.ball_behind:
@@ -260,6 +284,8 @@ class KickAndDefend(Game):
                 raise ValueError(f"{name} refines ball_progress's terms: set ball_progress too")
         if self.ahead_prob:
             self.num_placement_draws = 9
+        if self.shot_prob:
+            self.num_placement_draws = 12
 
     def add_arena(self, spec) -> None:
         ball = spec.worldbody.add_body(name="ball", pos=[-0.5, 0, BALL_Z])
@@ -287,6 +313,7 @@ class KickAndDefend(Game):
         self.ball_v = int(a.model.jnt_dofadr[jnt.id])
         self.ball_touched = np.zeros(a.n, dtype=bool)
         self.prev_ball = np.zeros((a.n, 3))  # the ball before the step being judged (ball_progress)
+        self.shot = np.zeros(a.n, dtype=bool)  # the arenas whose round is a shot (shot_prob: a shorter round)
 
     def place(self, a, ids, qpos, qvel, u) -> None:
         self.set_xy(a, qpos, KICKER, -3.5 + 3.0 * u[:, 0], -2.0 + 4.0 * u[:, 1])
@@ -306,6 +333,18 @@ class KickAndDefend(Game):
                 qpos[ahead, q] = qpos[ahead, r] + d
                 qpos[ahead, q + 1] = qpos[ahead, r + 1] - 0.25 + 0.5 * u[ahead, 8]
             qvel[ahead, v : v + 6] = 0.0
+        shot = np.zeros(len(ids), dtype=bool)
+        if self.shot_prob:  # the shooting stage: ball at rest in front of the goal, the kicker just behind it
+            shot = u[:, 6] < self.shot_prob
+            bx = GOAL_X - SHOT_NEAR - (self.shot_distance - SHOT_NEAR) * u[shot, 7]
+            by = SHOT_WIDE * (2.0 * u[shot, 8] - 1.0)
+            qpos[shot, q], qpos[shot, q + 1], qpos[shot, q + 2] = bx, by, BALL_RADIUS  # on the floor: no bounce
+            qvel[shot, v : v + 6] = 0.0
+            r, k = self.root_adr(a, KICKER), self.root_adr(a, KEEPER)
+            qpos[shot, r] = bx - SHOT_BEHIND[0] - (SHOT_BEHIND[1] - SHOT_BEHIND[0]) * u[shot, 9]
+            qpos[shot, r + 1] = by - 0.2 + 0.4 * u[shot, 10]
+            qpos[shot, k + 1] = by - np.where(by > 0, 1.0, -1.0) * (1.0 + 1.5 * u[shot, 11])  # clear of the ball
+        self.shot[ids] = shot
         self.ball_touched[ids] = False
         self.prev_ball[ids] = qpos[:, q : q + 3]
 
@@ -382,7 +421,8 @@ class KickAndDefend(Game):
         crossed = bpos[:, 0] > GOAL_X
         scored = crossed & (np.abs(bpos[:, 1]) <= MOUTH_Y)
         back = (bvel[:, 0] < 0) & (np.linalg.norm(bvel, axis=1) > BACK_SPEED)
-        saved = ~scored & ((a.t >= self.max_steps) | crossed | back | down.all(1))
+        limit = np.where(self.shot, self.shot_steps, self.max_steps)
+        saved = ~scored & ((a.t >= limit) | crossed | back | down.all(1))
         foul = ~scored & ~saved & ~in_area
         sparse = np.zeros((self.n, 2))
         sparse[scored] = (SPARSE, -SPARSE)
