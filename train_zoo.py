@@ -328,12 +328,12 @@ def dense_weight(args, progress):
     return max(c, args.dense_floor)
 
 
-def step_limit(args, terminated, truncated, winner, unstable, t, max_steps):
+def step_limit(args, terminated, truncated, winner, unstable, t, limit):
     """With --timeout-sparse: the (N,) rounds that reach the step limit with no winner (not blow-ups),
     made terminal where the game truncates them. Returns (terminated, truncated, timeout or None)."""
     if args.timeout_sparse is None:
         return terminated, truncated, None
-    timeout = (terminated | truncated) & (t >= max_steps) & (winner < 0) & ~unstable
+    timeout = (terminated | truncated) & (t >= limit) & (winner < 0) & ~unstable  # limit: Game.step_limit()
     return terminated | timeout, truncated & ~timeout, timeout
 
 
@@ -830,7 +830,7 @@ if __name__ == "__main__":
             obs_all, reward, terminated, truncated, info = arenas.step(*actions_seat)
             dense = info["reward_move"]  # as the game options weight it
             terminated, truncated, timeout = step_limit(
-                args, terminated, truncated, info["winner"], info["unstable"], arenas.t, game.max_steps
+                args, terminated, truncated, info["winner"], info["unstable"], arenas.t, game.step_limit()
             )
             sparse, fell = info["reward_sparse"], no_falls
             if args.unhealthy_terminate:  # the learner's round ends here, as a loss for it

@@ -114,7 +114,7 @@ def outcome_kind(game, a, i, winner, touched) -> str:
         bpos, bvel = game.ball(a)
         if bpos[i, 0] > kd.GOAL_X and abs(bpos[i, 1]) <= kd.MOUTH_Y:
             result = "win: the ball in the goal"
-        elif a.t[i] >= (game.shot_steps if game.shot[i] else game.max_steps):
+        elif a.t[i] >= game.step_limit()[i]:
             result = "loss: step limit"
         elif bpos[i, 0] > kd.GOAL_X:
             result = "loss: the ball past the line outside the mouth"

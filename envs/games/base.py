@@ -135,6 +135,11 @@ class Game:
         return [], []
 
     # ---- helpers shared by the games ----
+    def step_limit(self):
+        """The step at which a round without a winner ends: `max_steps`, or (N,) per arena where a
+        game's resets vary it (KickAndDefend's shots)."""
+        return self.max_steps
+
     def root_adr(self, a, i: int) -> int:
         return a.layout.agents[i].qpos.start
 

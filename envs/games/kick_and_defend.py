@@ -354,6 +354,9 @@ class KickAndDefend(Game):
         # the ball, and the goal line (the keeper stands in front of it)
         return [tuple(data.xpos[model.body("ball").id])], [(GOAL_X, 1.5, 0.0)]
 
+    def step_limit(self):
+        return np.where(self.shot, self.shot_steps, self.max_steps)  # a shot's round is shorter
+
     def ball(self, a):
         return a.qpos[:, self.ball_q : self.ball_q + 3], a.qvel[:, self.ball_v : self.ball_v + 3]
 
@@ -421,8 +424,7 @@ class KickAndDefend(Game):
         crossed = bpos[:, 0] > GOAL_X
         scored = crossed & (np.abs(bpos[:, 1]) <= MOUTH_Y)
         back = (bvel[:, 0] < 0) & (np.linalg.norm(bvel, axis=1) > BACK_SPEED)
-        limit = np.where(self.shot, self.shot_steps, self.max_steps)
-        saved = ~scored & ((a.t >= limit) | crossed | back | down.all(1))
+        saved = ~scored & ((a.t >= self.step_limit()) | crossed | back | down.all(1))
         foul = ~scored & ~saved & ~in_area
         sparse = np.zeros((self.n, 2))
         sparse[scored] = (SPARSE, -SPARSE)
