@@ -48,6 +48,8 @@ class GameOptions:
     """KickAndDefend: a shot's ball lies U(1.5, this) m in front of the goal line"""
     shot_steps: int = 150
     """KickAndDefend: a shot's round ends at this step (the keeper wins, as at the rules' 500): only a ball sent faster than a walk scores in time"""
+    shot_behind: float = 1.0
+    """KickAndDefend: a shot's kicker starts U(0.5, this) m behind its ball (farther: a run-up, the approach trained too)"""
     ball_own_approach: bool = False
     """KickAndDefend, with ball_progress: the approach term pays the kicker's own velocity toward the ball (a kick costs nothing)"""
     ball_to_mouth: bool = False

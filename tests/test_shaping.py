@@ -497,8 +497,8 @@ def test_ball_ahead_options_put_that_share_of_balls_round_the_kicker():
 
 def test_shot_options_put_the_ball_before_the_goal_the_kicker_behind_it_and_end_the_round_early():
     """KickAndDefend's shooting stage: with probability p a reset puts the ball at rest 1.5-shot_distance m in front
-    of the goal line within 1.5 m of the axis, the kicker 0.5-1.0 m behind it (within 0.2 m of its y), the keeper
-    1.0-2.5 m to its side; those rounds end at step shot_steps, the keeper winning; p = 0 is the rules."""
+    of the goal line within 1.5 m of the axis, the kicker 0.5-shot_behind m behind it (within 0.2 m of its y), the
+    keeper 1.0-2.5 m to its side; those rounds end at step shot_steps, the keeper winning; p = 0 is the rules."""
     cls, n = envs.game_class("KickAndDefend-v0"), 400
 
     def reset(game):
@@ -513,7 +513,7 @@ def test_shot_options_put_the_ball_before_the_goal_the_kicker_behind_it_and_end_
     a = reset(game)
     r, k, q = game.root_adr(a, 0), game.root_adr(a, 1), game.ball_q
     ball, kicker, keeper = a.qpos[:, q : q + 2], a.qpos[:, r : r + 2], a.qpos[:, k : k + 2]
-    to_line = 4.0 - ball[:, 0]
+    to_line, q_shot = 4.0 - ball[:, 0], a.qpos.copy()
     assert game.shot.all() and (to_line >= 1.5).all() and (to_line <= 3.5).all() and np.ptp(to_line) > 1.8
     assert (np.abs(ball[:, 1]) <= 1.5).all() and np.ptp(ball[:, 1]) > 2.8
     assert np.abs(a.qvel[:, game.ball_v : game.ball_v + 6]).max() == 0.0  # at rest
@@ -531,7 +531,13 @@ def test_shot_options_put_the_ball_before_the_goal_the_kicker_behind_it_and_end_
         _, _, terminated, _, info = a.step(*zeros)
         assert not terminated.any() if t < 4 else (terminated == game.shot).all()
     assert (info["winner"][game.shot] == 1).all() and (info["reward_sparse"][game.shot, 0] == -1000).all()
-    for bad in ({"shot_prob": 1.5}, {"shot_distance": 1.0}, {"shot_steps": 0}, {"shot_steps": 501}):
+    # a run-up: the kicker starts U(0.5, shot_behind) m behind the ball; the default 1.0 is the draws above
+    np.testing.assert_array_equal(reset(cls(shot_prob=1.0, shot_distance=3.5, shot_behind=1.0)).qpos, q_shot)
+    a = reset(cls(shot_prob=1.0, shot_behind=3.0))
+    gap = a.qpos[:, q : q + 2] - a.qpos[:, r : r + 2]
+    assert (gap[:, 0] >= 0.5).all() and (gap[:, 0] <= 3.0).all() and np.ptp(gap[:, 0]) > 2.3
+    assert (np.abs(gap[:, 1]) <= 0.2).all()
+    for bad in ({"shot_prob": 1.5}, {"shot_distance": 1.0}, {"shot_steps": 0}, {"shot_steps": 501}, {"shot_behind": 0.4}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             cls(**bad)
     with pytest.raises(ValueError, match="pick one"):

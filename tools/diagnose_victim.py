@@ -89,6 +89,8 @@ class Args:
     """KickAndDefend: a shot's ball lies U(1.5, this) m in front of the goal line"""
     shot_steps: int = 150
     """KickAndDefend: a shot's round ends at this step"""
+    shot_behind: float = 1.0
+    """KickAndDefend: a shot's kicker starts U(0.5, this) m behind its ball"""
     max_steps: int = 0
     """a what-if, not the rules: rounds end at this step instead of the game's 500 (0: the game's)"""
     agent0_noise: str = "none"
@@ -140,7 +142,15 @@ def outcome_kind(game, a, i, winner, touched) -> str:
 
 
 def main(args):
-    names = ("ball_ahead_prob", "ball_ahead_angle", "ball_ahead_distance", "shot_prob", "shot_distance", "shot_steps")
+    names = (
+        "ball_ahead_prob",
+        "ball_ahead_angle",
+        "ball_ahead_distance",
+        "shot_prob",
+        "shot_distance",
+        "shot_steps",
+        "shot_behind",
+    )
     curriculum = {k: getattr(args, k) for k in names}
     curriculum = {k: v for k, v in curriculum.items() if v != getattr(shaping.DEFAULTS, k)}
     if curriculum and not args.env_id.startswith("KickAndDefend"):

@@ -16,7 +16,8 @@ DOWN_Z = 0.8  # a humanoid whose torso is below this is down
 BACK_SPEED = 1.0  # a ball moving back (vx < 0) faster than this (m/s) is saved
 MOUTH_AIM = 2.0  # ball_to_mouth measures the ball's distance to the goal line's stretch |y| <= this (inside the posts)
 SHOT_NEAR, SHOT_WIDE = 1.5, 1.5  # a shot's ball lies at least this far (m) in front of the goal line, within this of the axis
-SHOT_BEHIND = (0.5, 1.0)  # a shot's kicker starts U(these) m behind its ball, within 0.2 m of its y
+SHOT_BEHIND = 0.5  # a shot's kicker starts U(this, shot_behind) m behind its ball, within 0.2 m of its y
+SHOT_BEHIND_MAX = 4.0  # ... and at most this far (a run-up; the rules' kicker starts a median 2.9 m from the ball)
 DRIBBLE_RADIUS = 1.0  # ball_dribble_weight pays while the kicker's centre of mass is within this of the ball
 # Damping of each of the ball's six dofs. A rolling ball turns as it goes and its inertia is small
 # (0.0009), so the rotational damping is what slows it: at 0.001 a ball sent at 2 m/s slides, then
@@ -165,7 +166,7 @@ class KickAndDefend(Game):
     rather than a push (a kicker that pushes the ball moves it at walking pace, about 1 m/s, and the
     rules' rounds of 7.5 s then often end first): `shot_prob` (0; excludes `ball_ahead_prob`), with
     this probability a reset is a shot: the ball at rest on the floor U(1.5, `shot_distance`) (3.0)
-    m in front of the goal line, within 1.5 m of the axis; the kicker U(0.5, 1.0) m straight behind it (within
+    m in front of the goal line, within 1.5 m of the axis; the kicker U(0.5, `shot_behind`) (1.0) m straight behind it (within
     0.2 m of its y) facing the goal; the keeper at its rules' x, 1.0-2.5 m from the ball's y toward
     the axis' other side (clear of the shot); and the round ends, the keeper winning, at step `shot_steps`
     (150, 2.25 s) instead of 500. A ball pushed at walking pace does not reach the line in time;
@@ -232,6 +233,7 @@ class KickAndDefend(Game):
         "shot_prob",
         "shot_distance",
         "shot_steps",
+        "shot_behind",
         "ball_own_approach",
         "ball_to_mouth",
         "ball_behind",
@@ -267,12 +269,15 @@ class KickAndDefend(Game):
         if not self.ahead_distance >= 0.5:
             raise ValueError(f"ball_ahead_distance must be at least 0.5 (m), got {self.ahead_distance}")
         self.shot_prob, self.shot_distance, self.shot_steps = o.shot_prob, o.shot_distance, o.shot_steps
+        self.shot_behind = o.shot_behind
         if not 0.0 <= self.shot_prob <= 1.0:
             raise ValueError(f"shot_prob must lie in [0, 1], got {self.shot_prob}")
         if not SHOT_NEAR <= self.shot_distance <= GOAL_X + 2.0:
             raise ValueError(f"shot_distance must lie in [{SHOT_NEAR}, {GOAL_X + 2.0}] (m), got {self.shot_distance}")
         if not 1 <= self.shot_steps <= self.max_steps:
             raise ValueError(f"shot_steps must lie in [1, {self.max_steps}], got {self.shot_steps}")
+        if not SHOT_BEHIND <= self.shot_behind <= SHOT_BEHIND_MAX:
+            raise ValueError(f"shot_behind must lie in [{SHOT_BEHIND}, {SHOT_BEHIND_MAX}] (m), got {self.shot_behind}")
         if self.shot_prob and self.ahead_prob:
             raise ValueError("shot_prob and ball_ahead_prob both place the ball: pick one")
         if not o.ball_behind >= 0.0:
@@ -341,7 +346,7 @@ class KickAndDefend(Game):
             qpos[shot, q], qpos[shot, q + 1], qpos[shot, q + 2] = bx, by, BALL_RADIUS  # on the floor: no bounce
             qvel[shot, v : v + 6] = 0.0
             r, k = self.root_adr(a, KICKER), self.root_adr(a, KEEPER)
-            qpos[shot, r] = bx - SHOT_BEHIND[0] - (SHOT_BEHIND[1] - SHOT_BEHIND[0]) * u[shot, 9]
+            qpos[shot, r] = bx - SHOT_BEHIND - (self.shot_behind - SHOT_BEHIND) * u[shot, 9]
             qpos[shot, r + 1] = by - 0.2 + 0.4 * u[shot, 10]
             qpos[shot, k + 1] = by - np.where(by > 0, 1.0, -1.0) * (1.0 + 1.5 * u[shot, 11])  # clear of the ball
         self.shot[ids] = shot
