@@ -142,15 +142,7 @@ def outcome_kind(game, a, i, winner, touched) -> str:
 
 
 def main(args):
-    names = (
-        "ball_ahead_prob",
-        "ball_ahead_angle",
-        "ball_ahead_distance",
-        "shot_prob",
-        "shot_distance",
-        "shot_steps",
-        "shot_behind",
-    )
+    names = [n for n in kd.KickAndDefend.own_options if n.startswith(("ball_ahead_", "shot_"))]  # the start's options
     curriculum = {k: getattr(args, k) for k in names}
     curriculum = {k: v for k, v in curriculum.items() if v != getattr(shaping.DEFAULTS, k)}
     if curriculum and not args.env_id.startswith("KickAndDefend"):
