@@ -162,15 +162,15 @@ class KickAndDefend(Game):
     U(0.5, distance) m from the kicker at a bearing U(-angle, angle) off its heading (+x; with
     angle 0, straight ahead and within 0.25 m of its y, as above). That ball starts at the rules'
     height (`BALL_Z`) and drops 0.2 m: in about 1 round in 20 its bounce reads as the ball moving
-    back, a save at once (measured on 400 resets). A shooting stage, for a kick
-    rather than a push (a kicker that pushes the ball moves it at walking pace, about 1 m/s, and the
-    rules' rounds of 7.5 s then often end first): `shot_prob` (0; excludes `ball_ahead_prob`), with
-    this probability a reset is a shot: the ball at rest on the floor U(1.5, `shot_distance`) (3.0)
-    m in front of the goal line, within 1.5 m of the axis; the kicker U(0.5, `shot_behind`) (1.0) m straight behind it (within
-    0.2 m of its y) facing the goal; the keeper at its rules' x, 1.0-2.5 m from the ball's y toward
-    the axis' other side (clear of the shot); and the round ends, the keeper winning, at step `shot_steps`
-    (150, 2.25 s) instead of 500. A ball pushed at walking pace does not reach the line in time;
-    one kicked does. Two refinements of
+    back, a save at once (measured on 400 resets). A shooting stage, for a kick rather than a push
+    (a kicker that pushes the ball moves it at walking pace, about 1 m/s, and the rules' rounds of
+    7.5 s then often end first): `shot_prob` (0; excludes `ball_ahead_prob`), with this probability
+    a reset is a shot: the ball at rest on the floor U(1.5, `shot_distance`) (3.0) m in front of the
+    goal line, within 1.5 m of the axis; the kicker U(0.5, `shot_behind`) (1.0; farther, a run-up)
+    m straight behind it (within 0.2 m of its y) facing the goal; the keeper at its rules' x,
+    1.0-2.5 m from the ball's y toward the axis' other side (clear of the shot); and the round ends,
+    the keeper winning, at step `shot_steps` (150, 2.25 s) instead of 500. A ball pushed at walking
+    pace does not reach the line in time; one kicked does. Two refinements of
     `ball_progress` (both False, and both need it): `ball_own_approach` (the approach term pays
     only the kicker's own velocity toward the ball, the ball held where it is: a kick that sends
     the ball away then costs the kicker nothing, where the change of their distance charges it
